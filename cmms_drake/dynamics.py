@@ -1,0 +1,171 @@
+"""The dynamics of the arms and the object parameterized by s (paper eq. 5-6).
+
+At a path point s with speed sdot and path acceleration u = sddot:
+
+    tau_i = a_i u + b_i sdot^2 + g_i + J_i^T F_i                       (eq. 5)
+    sum_i B_i F_i = H u + c_v sdot^2 + c_g  ( = P, the required wrench)  (eq. 6)
+
+with a_i = D_i q_i', b_i = D_i q_i'' + q_i' C_i q_i', g_i = G_i. All come from
+the Drake plant: ``CalcMassMatrix``, ``CalcBiasTerm``,
+``CalcGravityGeneralizedForces`` and ``CalcJacobianSpatialVelocity``.
+
+Wrenches are 6-vectors in Drake's SpatialForce order [moment; force],
+expressed in the world frame (the paper writes [force; moment]). With rigid
+contact (B_i = I) F_i is the wrench arm i applies at the object's centre of
+mass and J_i is the Jacobian of the object frame rigidly attached to arm i's
+tip. With soft point contact (eq. 3) F_i acts at the grasp point, J_i is the
+tip's Jacobian, the moment part of F_i is zero and B_i = [[I, S_i], [0, I]]
+with S_i the cross-product matrix of r_i (grasp point from the centre of mass).
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from cmms_drake.errors import CmmsError
+from cmms_drake.kinematics import JointPath
+from cmms_drake.model import (
+    NUM_ARMS, PLANE_NORMAL, build_plant, grasp_offsets, plane_to_world, plane_vector_to_world)
+from cmms_drake.path import StraightLinePath, check_path_parameter
+
+#: Paper's axes (x, y, z) as world vectors, rows: z is out of the paper's page.
+PAPER_AXES_IN_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], PLANE_NORMAL])
+
+
+class DynamicsCoefficients(NamedTuple):
+    """Coefficients of eq. (5)-(6) at one s (see the module docstring).
+
+    Attributes:
+        s: the path parameter.
+        q, dq, ddq: joint path of both arms, shape (2, 3).
+        a, b, g: arm terms D q', D q'' + q' C q', G, shape (2, 3), N m.
+        J: end-effector Jacobians, shape (2, 6, 3) (rows [omega; v]).
+        B: wrench maps of eq. (3), shape (2, 6, 6).
+        H, c_v, c_g: object terms of eq. (6), each shape (6,): P = H u + c_v sdot^2 + c_g.
+        path_frame: Lambda_i of eq. (8), shape (6, 6): rows (f_t, f_n, f_b,
+            m_x, m_y, m_z) with forces in the path frame and moments about
+            the paper's axes, acting on a wrench [m; f].
+    """
+
+    s: float
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    g: np.ndarray
+    J: np.ndarray
+    B: np.ndarray
+    H: np.ndarray
+    c_v: np.ndarray
+    c_g: np.ndarray
+    path_frame: np.ndarray
+
+    def required_wrench(self, sdot, sddot):
+        """P of eq. (2): the wrench the arms must apply at the centre of mass, shape (6,)."""
+        return self.H * sddot + self.c_v * sdot ** 2 + self.c_g
+
+    def arm_torques(self, sdot, sddot, wrenches):
+        """tau of eq. (5) for end-effector wrenches ``wrenches`` (2, 6); shape (2, 3), N m."""
+        return (self.a * sddot + self.b * sdot ** 2 + self.g
+                + np.einsum("ikj,ik->ij", self.J, wrenches))
+
+
+def skew(r):
+    """Cross-product matrix of ``r`` (3,): skew(r) @ f = r x f."""
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+def path_frame_matrix(e_t, e_n):
+    """Lambda_i of eq. (8) from the paper-plane tangent and normal (2,) each; shape (6, 6)."""
+    forces = np.vstack([plane_vector_to_world(e_t), plane_vector_to_world(e_n), PLANE_NORMAL])
+    matrix = np.zeros((6, 6))
+    matrix[:3, 3:] = forces
+    matrix[3:, :3] = PAPER_AXES_IN_WORLD
+    return matrix
+
+
+class PathDynamics:
+    """Evaluates :class:`DynamicsCoefficients` along a scenario's object path.
+
+    Args:
+        scenario: a :class:`~cmms_drake.scenario.Scenario`.
+        path: an :class:`~cmms_drake.path.ObjectPath`; default the scenario's
+            straight line.
+
+    Raises:
+        UnreachableError: the path leaves an arm's workspace (checked on a
+            uniform sample of s at construction).
+    """
+
+    def __init__(self, scenario, path=None):
+        self.scenario = scenario
+        self.path = path or StraightLinePath(scenario.path_start, scenario.path_end)
+        self.model = build_plant(scenario)
+        self.plant = self.model.plant
+        self.context = self.plant.CreateDefaultContext()
+        geometries = [self.model.arm_geometry(i, scenario.base_positions[i]) for i in range(NUM_ARMS)]
+        self.joint_path = JointPath(self.path, geometries, grasp_offsets(scenario),
+                                    scenario.tip_angles, scenario.elbow_signs)
+        self.joint_path.check_reachable()
+        self._arm_v = [self.model.arm_velocity_indices(i) for i in range(NUM_ARMS)]
+        start = self.model.bar.floating_velocities_start_in_v()
+        self._bar_v = np.arange(start, start + 6)
+        self._soft = scenario.contact == "soft"
+
+    def evaluate(self, s):
+        """The :class:`DynamicsCoefficients` at ``s`` in [0, 1]."""
+        s = check_path_parameter(s)
+        point = self.path.evaluate(s)
+        joints = self.joint_path.evaluate(s)
+        plant, context = self.plant, self.context
+        nv = plant.num_velocities()
+        v1, v2 = np.zeros(nv), np.zeros(nv)  # d(v)/ds and d^2(v)/ds^2
+        for arm, index in enumerate(self._arm_v):
+            plant.SetPositions(context, self.model.arms[arm], joints.q[arm])
+            v1[index], v2[index] = joints.dq[arm], joints.ddq[arm]
+        v1[self._bar_v] = np.concatenate([point.dtheta * PLANE_NORMAL, plane_vector_to_world(point.dp)])
+        v2[self._bar_v] = np.concatenate([point.ddtheta * PLANE_NORMAL, plane_vector_to_world(point.ddp)])
+        X_WB = plane_to_world(point.p, point.theta)
+        plant.SetFloatingBaseBodyPoseInWorldFrame(context, self.model.bar, X_WB)
+        plant.SetVelocities(context, v1)
+        mass = plant.CalcMassMatrix(context)
+        a_all = mass @ v1
+        b_all = mass @ v2 + plant.CalcBiasTerm(context)
+        g_all = -plant.CalcGravityGeneralizedForces(context)
+        J, B = self._contact_maps(X_WB)
+        arm = np.array(self._arm_v)
+        bar = self._bar_v
+        return DynamicsCoefficients(
+            s, joints.q, joints.dq, joints.ddq, a_all[arm], b_all[arm], g_all[arm], J, B,
+            a_all[bar], b_all[bar], g_all[bar], path_frame_matrix(*self.path.frame(s)))
+
+    def _contact_maps(self, X_WB):
+        plant, context = self.plant, self.context
+        J = np.empty((NUM_ARMS, 6, 3))
+        B = np.tile(np.eye(6), (NUM_ARMS, 1, 1))
+        for arm, tip in enumerate(self.model.tips):
+            p_WC = X_WB.translation()
+            p_WG = plant.CalcRelativeTransform(context, plant.world_frame(), tip).translation()
+            point = p_WG if self._soft else p_WC
+            p_TP = plant.CalcRelativeTransform(context, tip, plant.world_frame()) @ point
+            full = plant.CalcJacobianSpatialVelocity(
+                context, JacobianWrtVariable.kV, tip, p_TP, plant.world_frame(), plant.world_frame())
+            J[arm] = full[:, self._arm_v[arm]]
+            if self._soft:
+                B[arm, :3, 3:] = skew(p_WG - p_WC)
+        return J, B
+
+
+def check_speed(sdot, s=None):
+    """``sdot`` as a non-negative finite float, or the package's error."""
+    try:
+        value = float(sdot)
+    except (TypeError, ValueError):
+        raise CmmsError(f"path speed sdot must be a number, got {sdot!r}") from None
+    if not np.isfinite(value) or value < 0.0:
+        where = "" if s is None else f" at s = {s}"
+        raise CmmsError(f"path speed sdot must be finite and >= 0{where}, got {sdot!r}")
+    return value

@@ -1,0 +1,182 @@
+"""Optimal load distribution (OLD) for two arms: paper Sec. 4, eq. (20)-(32), Alg. 4.1-4.4.
+
+Each arm carries a share of the required wrench, F_1 = alpha P + eps,
+F_2 = (1 - alpha) P - eps (eq. 29). Every joint torque is then
+
+    tau_r = (a0_r + a1_r alpha) u + (b0_r + b1_r alpha),   u = sddot      (eq. 23)
+
+and its limits bound u between g_r(alpha) and f_r(alpha), functions of the
+form c + k / (alpha + beta) (eq. 31), or linear in alpha when k = 0. OLD
+finds the largest min_r f_r (Alg. 4.3, acceleration) and the smallest
+max_r g_r (Alg. 4.4, deceleration) over alpha in [0, 1].
+
+The paper's candidate points are intersections of an increasing and a
+decreasing curve. This module takes every pairwise intersection of the
+2 x 12 limit curves in [0, 1] plus the ends 0 and 1 as candidates and
+evaluates the exact admissible interval [g(alpha), f(alpha)] at each. That is
+a superset of the paper's candidates, so it covers what the text glosses over:
+a pole (rho_r = a0 + a1 alpha = 0) inside [0, 1], where the constraint becomes
+one on alpha alone and f_r and g_r swap (the sign switch of rho in eq. 31);
+k = 0; parallel and coincident curves (no or infinitely many roots: they add
+no corner); and alphas where g > f (no admissible u), which Alg. 4.3 ignores.
+The extreme u over the admissible (alpha, u) region lies at a corner of it,
+and every corner is such a candidate, so the result is exact (Theorem 4.2).
+Ties (a flat optimum) go to the alpha nearest 0.5, equal sharing.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+#: |rho| below this (N m per unit sddot) counts as a pole: the row bounds alpha, not u.
+POLE_TOLERANCE = 1e-12
+#: Relative tolerance of g <= f at a candidate (f = g exactly at pinch corners).
+FEASIBILITY_TOLERANCE = 1e-9
+
+
+class LoadSplitRows(NamedTuple):
+    """The torque rows of eq. (23) at one phase-plane point, each shape (n,).
+
+    tau_r = (a0_r + a1_r alpha) u + b0_r + b1_r alpha must lie in [lower_r, upper_r] (N m).
+    """
+
+    a0: np.ndarray
+    a1: np.ndarray
+    b0: np.ndarray
+    b1: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+class LoadSplitBounds(NamedTuple):
+    """Extreme path accelerations (1/s^2) and the load split alpha that attains each."""
+
+    sddot_min: float
+    sddot_max: float
+    alpha_min: float
+    alpha_max: float
+
+
+def load_split_rows(coefficients, sdot, internal_wrench, torque_limits):
+    """Rows of eq. (21)-(23) for two arms with rigid contact.
+
+    Args:
+        coefficients: :class:`~cmms_drake.dynamics.DynamicsCoefficients`.
+        sdot: path speed, 1/s.
+        internal_wrench: eps_1 of eq. (29), shape (6,) [m; f] in the world; eps_2 = -eps_1.
+        torque_limits: shape (2, 3), N m (symmetric).
+
+    Returns:
+        :class:`LoadSplitRows` with rows arm 1 joints 1-3, then arm 2 joints 1-3.
+    """
+    c = coefficients
+    x = sdot ** 2
+    K = c.J.transpose(0, 2, 1) @ c.H                       # J_i^T H, (2, 3)
+    Y = c.J.transpose(0, 2, 1) @ (c.c_v * x + c.c_g)       # J_i^T c, (2, 3)
+    eps = c.J.transpose(0, 2, 1) @ np.asarray(internal_wrench)
+    d = c.b * x + c.g + eps * np.array([[1.0], [-1.0]])
+    limits = np.asarray(torque_limits, dtype=float).ravel()
+    return LoadSplitRows(
+        a0=np.concatenate([c.a[0], c.a[1] + K[1]]), a1=np.concatenate([K[0], -K[1]]),
+        b0=np.concatenate([d[0], d[1] + Y[1]]), b1=np.concatenate([Y[0], -Y[1]]),
+        lower=-limits, upper=limits)
+
+
+def limit_curves(rows, alphas):
+    """f_r(alpha) and g_r(alpha) of eq. (31) on ``alphas`` (m,); each shape (n, m).
+
+    Where rho_r = 0 the row bounds no u: f_r = +inf and g_r = -inf if its
+    torque b0 + b1 alpha is within limits, else f_r = -inf and g_r = +inf.
+    """
+    alphas = np.asarray(alphas, dtype=float)
+    rho = rows.a0[:, None] + rows.a1[:, None] * alphas
+    bias = rows.b0[:, None] + rows.b1[:, None] * alphas
+    pole = np.abs(rho) <= POLE_TOLERANCE
+    safe = np.where(pole, 1.0, rho)
+    at_lower = (rows.lower[:, None] - bias) / safe
+    at_upper = (rows.upper[:, None] - bias) / safe
+    f = np.where(rho > 0, at_upper, at_lower)
+    g = np.where(rho > 0, at_lower, at_upper)
+    inside = (bias >= rows.lower[:, None]) & (bias <= rows.upper[:, None])
+    f = np.where(pole, np.where(inside, np.inf, -np.inf), f)
+    g = np.where(pole, np.where(inside, -np.inf, np.inf), g)
+    return f, g
+
+
+def acceleration_curves(rows, alphas):
+    """The minimum acceleration curve f(alpha) = min_r f_r and the maximum g(alpha) = max_r g_r (eq. 30)."""
+    f, g = limit_curves(rows, alphas)
+    return f.min(axis=0), g.max(axis=0)
+
+
+def candidate_alphas(rows):
+    """All alpha in [0, 1] where two limit curves meet, plus 0 and 1 (sorted, shape (m,))."""
+    n0 = np.concatenate([rows.upper - rows.b0, rows.lower - rows.b0])
+    n1 = np.concatenate([-rows.b1, -rows.b1])
+    d0 = np.concatenate([rows.a0, rows.a0])
+    d1 = np.concatenate([rows.a1, rows.a1])
+    i, j = np.triu_indices(n0.size, k=1)
+    # (n0_i + n1_i a)(d0_j + d1_j a) = (n0_j + n1_j a)(d0_i + d1_i a): A a^2 + B a + C = 0.
+    A = n1[i] * d1[j] - n1[j] * d1[i]
+    B = n0[i] * d1[j] + n1[i] * d0[j] - n0[j] * d1[i] - n1[j] * d0[i]
+    C = n0[i] * d0[j] - n0[j] * d0[i]
+    roots = np.concatenate([_quadratic_roots(A, B, C), [0.0, 1.0]])
+    roots = roots[np.isfinite(roots) & (roots >= -1e-12) & (roots <= 1.0 + 1e-12)]
+    return np.unique(np.clip(roots, 0.0, 1.0))
+
+
+def _quadratic_roots(A, B, C):
+    """Real roots of A a^2 + B a + C (vectorized; NaN where none). Shape (2 * len(A),)."""
+    scale = np.maximum.reduce([np.abs(A), np.abs(B), np.abs(C)])
+    scale = np.where(scale == 0.0, 1.0, scale)
+    A, B, C = A / scale, B / scale, C / scale
+    linear = np.abs(A) <= 1e-14
+    disc = B * B - 4.0 * A * C
+    real = disc >= 0.0
+    q = -0.5 * (B + np.copysign(np.sqrt(np.where(real, disc, 0.0)), B))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r1 = np.where(linear, -C / B, q / A)
+        r2 = np.where(linear, np.nan, C / q)
+    r1 = np.where(real | linear, r1, np.nan)
+    r2 = np.where(real, r2, np.nan)
+    return np.concatenate([r1, r2])
+
+
+def fixed_split_interval(rows, alpha):
+    """[g(alpha), f(alpha)] at one alpha (eq. 24); empty when g > f."""
+    f, g = acceleration_curves(rows, [alpha])
+    return float(g[0]), float(f[0])
+
+
+def optimal_load_distribution(rows):
+    """OLD extreme accelerations over alpha in [0, 1] (Alg. 4.3 and 4.4, exact).
+
+    Returns:
+        :class:`LoadSplitBounds`, or None if no alpha admits any u.
+    """
+    alphas = candidate_alphas(rows)
+    f, g = acceleration_curves(rows, alphas)
+    scale = np.maximum(1.0, np.maximum(np.abs(np.where(np.isfinite(f), f, 0.0)),
+                                       np.abs(np.where(np.isfinite(g), g, 0.0))))
+    feasible = g <= f + FEASIBILITY_TOLERANCE * scale
+    if not feasible.any():
+        return None
+    alphas, f, g = alphas[feasible], f[feasible], g[feasible]
+    i_max = _best(alphas, f, np.max(f))
+    i_min = _best(alphas, -g, -np.min(g))
+    return LoadSplitBounds(float(g[i_min]), float(f[i_max]), float(alphas[i_min]), float(alphas[i_max]))
+
+
+def _best(alphas, values, best):
+    """Index of the alpha nearest 0.5 among those whose value ties with ``best``."""
+    tie = values >= best - FEASIBILITY_TOLERANCE * max(1.0, abs(best)) if np.isfinite(best) \
+        else values == best
+    return int(np.flatnonzero(tie)[np.argmin(np.abs(alphas[tie] - 0.5))])
+
+
+def binding_rows(rows, alphas=None):
+    """(upper_row, lower_row) that most nearly conflict: where max_r g_r - min_r f_r is least."""
+    alphas = candidate_alphas(rows) if alphas is None else np.asarray(alphas)
+    f, g = limit_curves(rows, alphas)
+    k = int(np.argmin(g.max(axis=0) - f.min(axis=0)))
+    return int(np.argmin(f[:, k])), int(np.argmax(g[:, k])), float(alphas[k])
