@@ -110,7 +110,10 @@ def acceleration_curves(rows, alphas):
 
 
 def candidate_alphas(rows):
-    """All alpha in [0, 1] where two limit curves meet, plus 0 and 1 (sorted, shape (m,))."""
+    """All alpha in [0, 1] where two limit curves meet, plus 0, 0.5 and 1 (sorted, shape (m,)).
+
+    0.5 is not a corner; it lets a flat optimum settle on equal sharing.
+    """
     n0 = np.concatenate([rows.upper - rows.b0, rows.lower - rows.b0])
     n1 = np.concatenate([-rows.b1, -rows.b1])
     d0 = np.concatenate([rows.a0, rows.a0])
@@ -120,7 +123,7 @@ def candidate_alphas(rows):
     A = n1[i] * d1[j] - n1[j] * d1[i]
     B = n0[i] * d1[j] + n1[i] * d0[j] - n0[j] * d1[i] - n1[j] * d0[i]
     C = n0[i] * d0[j] - n0[j] * d0[i]
-    roots = np.concatenate([_quadratic_roots(A, B, C), [0.0, 1.0]])
+    roots = np.concatenate([_quadratic_roots(A, B, C), [0.0, 0.5, 1.0]])
     roots = roots[np.isfinite(roots) & (roots >= -1e-12) & (roots <= 1.0 + 1e-12)]
     return np.unique(np.clip(roots, 0.0, 1.0))
 

@@ -122,9 +122,10 @@ def _finite_array(name, value, shape):
         raise CmmsError(f"scenario {name} must be numbers of shape {shape}, got {value!r}") from None
     if array.shape != shape:
         raise CmmsError(f"scenario {name} must have shape {shape}, got {array.shape}")
-    bad = np.argwhere(~np.isfinite(array))
-    if bad.size:
-        raise CmmsError(f"scenario {name} has a non-finite entry at index {tuple(bad[0])}: {value!r}")
+    if not np.all(np.isfinite(array)):
+        bad = np.argwhere(~np.isfinite(array))
+        where = f" at index {tuple(int(i) for i in bad[0])}" if array.ndim else ""
+        raise CmmsError(f"scenario {name} has a non-finite entry{where}: {value!r}")
     return array
 
 

@@ -1,0 +1,96 @@
+"""Eq. (5)-(6) coefficients against Drake's inverse dynamics along random smooth motions."""
+
+import numpy as np
+import pytest
+from pydrake.multibody.tree import MultibodyForces
+
+from cmms_drake import CmmsProblem, build_plant, paper_scenario
+
+
+def random_motion(rng):
+    """A random smooth s(t) inside [0, 1]: returns (s, sdot, sddot) at a random t."""
+    a, w, phase, t = rng.uniform(0.05, 0.45), rng.uniform(1, 8), rng.uniform(0, 2 * np.pi), rng.uniform(0, 3)
+    s = 0.5 + a * np.sin(w * t + phase)
+    return s, a * w * np.cos(w * t + phase), -a * w * w * np.sin(w * t + phase)
+
+
+def inverse_dynamics(plant, context, vdot):
+    forces = MultibodyForces(plant)
+    plant.CalcForceElementsContribution(context, forces)
+    return plant.CalcInverseDynamics(context, vdot, forces)
+
+
+@pytest.mark.parametrize("case", ["5.1", "5.3"])
+def test_coefficients_equal_inverse_dynamics(case):
+    problem = CmmsProblem(paper_scenario(case, path_end=(0.6, 1.5)))
+    dynamics = problem.dynamics
+    plant, context = dynamics.plant, dynamics.context
+    rng = np.random.default_rng(1)
+    arm_v = np.concatenate([dynamics.model.arm_velocity_indices(i) for i in range(2)])
+    bar_v = np.arange(6, 12)
+    for _ in range(20):
+        s, sdot, sddot = random_motion(rng)
+        c = dynamics.evaluate(s)
+        v1 = plant.GetVelocities(context).copy()
+        # d^2 v / ds^2 assembled from the joint path and the straight object path.
+        v2 = np.zeros_like(v1)
+        v2[arm_v] = c.ddq.ravel()
+        plant.SetVelocities(context, v1 * sdot)
+        vdot = v1 * sddot + v2 * sdot ** 2
+        expected = inverse_dynamics(plant, context, vdot)
+        arms = c.a * sddot + c.b * sdot ** 2 + c.g
+        obj = c.required_wrench(sdot, sddot)
+        np.testing.assert_allclose(arms.ravel(), expected[arm_v], rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+        np.testing.assert_allclose(obj, expected[bar_v], rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("carrier", [0, 1])
+def test_jacobian_transpose_carries_the_object(carrier):
+    """With the bar welded to one arm, that arm's inverse dynamics is tau_i with F_i = P (eq. 5)."""
+    scenario = paper_scenario("5.1")
+    dynamics = CmmsProblem(scenario).dynamics
+    welded = build_plant(scenario, weld_object_to=carrier)
+    plant = welded.plant
+    context = plant.CreateDefaultContext()
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        s, sdot, sddot = random_motion(rng)
+        c = dynamics.evaluate(s)
+        wrenches = np.zeros((2, 6))
+        wrenches[carrier] = c.required_wrench(sdot, sddot)
+        torques = c.arm_torques(sdot, sddot, wrenches)
+        q, v, vdot = np.zeros(6), np.zeros(6), np.zeros(6)
+        for arm in range(2):
+            index = welded.arm_velocity_indices(arm)
+            q[index], v[index] = c.q[arm], c.dq[arm] * sdot
+            vdot[index] = c.dq[arm] * sddot + c.ddq[arm] * sdot ** 2
+        plant.SetPositions(context, q)
+        plant.SetVelocities(context, v)
+        expected = inverse_dynamics(plant, context, vdot)
+        for arm in range(2):
+            np.testing.assert_allclose(torques[arm], expected[welded.arm_velocity_indices(arm)],
+                                       rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+def test_jacobians_move_the_object_with_the_path(problem_51):
+    """Kinematic closure: J_i q_i' equals the object's spatial velocity per unit sdot."""
+    dynamics = problem_51.dynamics
+    for s in np.linspace(0, 1, 5):
+        c = dynamics.evaluate(s)
+        point = dynamics.path.evaluate(s)
+        expected = np.array([0, 0, 0, point.dp[0], 0, point.dp[1]])
+        for arm in range(2):
+            np.testing.assert_allclose(c.J[arm] @ c.dq[arm], expected, atol=1e-12)
+
+
+def test_soft_contact_maps_grasp_forces_to_the_centre_of_mass():
+    dynamics = CmmsProblem(paper_scenario("5.1", contact="soft")).dynamics
+    c = dynamics.evaluate(0.4)
+    f = np.array([1.0, 2.0, 3.0])
+    wrench = np.concatenate([np.zeros(3), f])
+    for arm, sign in enumerate((-1.0, 1.0)):
+        r = np.array([sign * 0.1, 0.0, 0.0])
+        np.testing.assert_allclose(c.B[arm] @ wrench, np.concatenate([np.cross(r, f), f]), atol=1e-12)
+        # J_i is the tip's Jacobian: its point moves with the grasp point.
+        point = dynamics.path.evaluate(0.4)
+        np.testing.assert_allclose(c.J[arm][3:] @ c.dq[arm], [point.dp[0], 0, point.dp[1]], atol=1e-12)
