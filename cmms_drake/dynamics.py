@@ -21,14 +21,14 @@ with S_i the cross-product matrix of r_i (grasp point from the centre of mass).
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from cmms_drake.errors import CmmsError
 from cmms_drake.kinematics import JointPath
 from cmms_drake.model import (
-    NUM_ARMS, PLANE_NORMAL, build_plant, grasp_offsets, plane_to_world, plane_vector_to_world)
-from cmms_drake.path import StraightLinePath, check_path_parameter
+    NUM_ARMS, PLANE_NORMAL, build_plant, grasp_offsets, plane_to_world, plane_vector_to_world,
+    tip_to_bar)
+from cmms_drake.path import PathPoint, StraightLinePath, check_path_parameter
 
 #: Paper's axes (x, y, z) as world vectors, rows: z is out of the paper's page.
 PAPER_AXES_IN_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], PLANE_NORMAL])
@@ -87,6 +87,15 @@ def path_frame_matrix(e_t, e_n):
     return matrix
 
 
+def _frame(point):
+    """(e_t, e_n) of eq. (8) at a :class:`~cmms_drake.path.PathPoint` (see ObjectPath.frame)."""
+    norm = np.linalg.norm(point.dp)
+    if norm == 0.0:
+        raise CmmsError("the path has no tangent where p'(s) = 0")
+    e_t = point.dp / norm
+    return e_t, np.array([-e_t[1], e_t[0]])
+
+
 class PathDynamics:
     """Evaluates :class:`DynamicsCoefficients` along a scenario's object path.
 
@@ -113,19 +122,33 @@ class PathDynamics:
         self._arm_v = [self.model.arm_velocity_indices(i) for i in range(NUM_ARMS)]
         start = self.model.bar.floating_velocities_start_in_v()
         self._bar_v = np.arange(start, start + 6)
+        self._arm_index = np.array(self._arm_v)
         self._soft = scenario.contact == "soft"
+        self._offsets = grasp_offsets(scenario)
+        # The point of each tip frame whose Jacobian J_i is: the object's centre of
+        # mass (rigid contact) or the tip itself, the grasp point (soft contact).
+        self._p_TP = [np.zeros(3) if self._soft else tip_to_bar(scenario, arm).translation()
+                      for arm in range(NUM_ARMS)]
 
     def evaluate(self, s):
         """The :class:`DynamicsCoefficients` at ``s`` in [0, 1]."""
-        s = check_path_parameter(s)
-        point = self.path.evaluate(s)
-        joints = self.joint_path.evaluate(s)
+        return self.evaluate_many([check_path_parameter(s)])[0]
+
+    def evaluate_many(self, s):
+        """A list of :class:`DynamicsCoefficients`, one per value of ``s`` (m,), in [0, 1]."""
+        s = np.array([check_path_parameter(value) for value in np.atleast_1d(s)])
+        points = self.path.evaluate_many(s)
+        joints = self.joint_path.evaluate_many(s)
+        return [self._at(k, s[k], points, joints) for k in range(s.size)]
+
+    def _at(self, k, s, points, joints):
         plant, context = self.plant, self.context
-        nv = plant.num_velocities()
-        v1, v2 = np.zeros(nv), np.zeros(nv)  # d(v)/ds and d^2(v)/ds^2
-        for arm, index in enumerate(self._arm_v):
-            plant.SetPositions(context, self.model.arms[arm], joints.q[arm])
-            v1[index], v2[index] = joints.dq[arm], joints.ddq[arm]
+        point = PathPoint(*(part[k] for part in points))
+        q, dq, ddq = joints.q[k], joints.dq[k], joints.ddq[k]
+        v1, v2 = np.zeros(plant.num_velocities()), np.zeros(plant.num_velocities())
+        for arm, index in enumerate(self._arm_v):  # d(v)/ds and d^2(v)/ds^2
+            plant.SetPositions(context, self.model.arms[arm], q[arm])
+            v1[index], v2[index] = dq[arm], ddq[arm]
         v1[self._bar_v] = np.concatenate([point.dtheta * PLANE_NORMAL, plane_vector_to_world(point.dp)])
         v2[self._bar_v] = np.concatenate([point.ddtheta * PLANE_NORMAL, plane_vector_to_world(point.ddp)])
         X_WB = plane_to_world(point.p, point.theta)
@@ -136,26 +159,22 @@ class PathDynamics:
         b_all = mass @ v2 + plant.CalcBiasTerm(context)
         g_all = -plant.CalcGravityGeneralizedForces(context)
         J, B = self._contact_maps(X_WB)
-        arm = np.array(self._arm_v)
-        bar = self._bar_v
+        arm, bar = self._arm_index, self._bar_v
         return DynamicsCoefficients(
-            s, joints.q, joints.dq, joints.ddq, a_all[arm], b_all[arm], g_all[arm], J, B,
-            a_all[bar], b_all[bar], g_all[bar], path_frame_matrix(*self.path.frame(s)))
+            s, q, dq, ddq, a_all[arm], b_all[arm], g_all[arm], J, B,
+            a_all[bar], b_all[bar], g_all[bar], path_frame_matrix(*_frame(point)))
 
     def _contact_maps(self, X_WB):
-        plant, context = self.plant, self.context
+        plant, context, world = self.plant, self.context, self.plant.world_frame()
         J = np.empty((NUM_ARMS, 6, 3))
         B = np.tile(np.eye(6), (NUM_ARMS, 1, 1))
         for arm, tip in enumerate(self.model.tips):
-            p_WC = X_WB.translation()
-            p_WG = plant.CalcRelativeTransform(context, plant.world_frame(), tip).translation()
-            point = p_WG if self._soft else p_WC
-            p_TP = plant.CalcRelativeTransform(context, tip, plant.world_frame()) @ point
             full = plant.CalcJacobianSpatialVelocity(
-                context, JacobianWrtVariable.kV, tip, p_TP, plant.world_frame(), plant.world_frame())
+                context, JacobianWrtVariable.kV, tip, self._p_TP[arm], world, world)
             J[arm] = full[:, self._arm_v[arm]]
             if self._soft:
-                B[arm, :3, 3:] = skew(p_WG - p_WC)
+                r = X_WB.rotation() @ plane_vector_to_world(self._offsets[arm])
+                B[arm, :3, 3:] = skew(r)
         return J, B
 
 

@@ -18,12 +18,6 @@ _TURN = np.array([[0.0, -1.0], [1.0, 0.0]])  # +90 deg rotation in the plane
 SINGULAR_SIN_Q2 = 1e-6
 
 
-def rotation(theta):
-    """2x2 rotation matrix of angle ``theta`` (rad, counter-clockwise)."""
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s], [s, c]])
-
-
 class ArmGeometry(NamedTuple):
     """Planar geometry of one arm: base (x, y) in m, link lengths (3,) in m."""
 
@@ -43,19 +37,23 @@ def grasp_task(point, offset, tip_angle):
     """The tip's task (x, y, phi) and its s-derivatives for a grasp at ``offset``.
 
     Args:
-        point: the object's :class:`~cmms_drake.path.PathPoint`.
+        point: the object's :class:`~cmms_drake.path.PathPoint` at m values of
+            s (p, dp, ddp of shape (m, 2); the angles of shape (m,)).
         offset: the grasp point in the object's frame, shape (2,), m.
         tip_angle: angle of link 3 relative to the object, rad.
 
     Returns:
-        (x, dx, ddx), each shape (3,): position (m) and angle (rad) of the tip.
+        (x, dx, ddx), each shape (m, 3): position (m) and angle (rad) of the tip.
     """
-    r = rotation(point.theta) @ offset
+    c, s = np.cos(point.theta), np.sin(point.theta)
+    r = np.stack([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]], axis=-1)
+    turned = r @ _TURN.T
+    dtheta, ddtheta = point.dtheta[:, None], point.ddtheta[:, None]
     g = point.p + r
-    dg = point.dp + point.dtheta * (_TURN @ r)
-    ddg = point.ddp + point.ddtheta * (_TURN @ r) - point.dtheta ** 2 * r
-    return (np.append(g, tip_angle + point.theta), np.append(dg, point.dtheta),
-            np.append(ddg, point.ddtheta))
+    dg = point.dp + dtheta * turned
+    ddg = point.ddp + ddtheta * turned - dtheta ** 2 * r
+    return (np.column_stack([g, tip_angle + point.theta]), np.column_stack([dg, point.dtheta]),
+            np.column_stack([ddg, point.ddtheta]))
 
 
 def inverse_kinematics(geometry, elbow_sign, x, dx, ddx, s, arm):
@@ -64,45 +62,51 @@ def inverse_kinematics(geometry, elbow_sign, x, dx, ddx, s, arm):
     Args:
         geometry: the arm's :class:`ArmGeometry`.
         elbow_sign: +1 for q2 > 0, -1 for q2 < 0.
-        x, dx, ddx: tip task (x, y, phi) and its s-derivatives, shape (3,).
-        s, arm: where, for error messages (arm counted from 1).
+        x, dx, ddx: tip task (x, y, phi) and its s-derivatives, shape (m, 3).
+        s: the m path parameters, for error messages; arm: counted from 1.
 
     Returns:
-        (q, dq, ddq), each shape (3,).
+        (q, dq, ddq), each shape (m, 3).
 
     Raises:
-        UnreachableError: the tip pose is out of reach or at a singularity.
+        UnreachableError: a tip pose is out of reach or at a singularity (the first such s).
     """
     l1, l2, l3 = geometry.lengths
-    phi = x[2]
-    wrist = x[:2] - l3 * np.array([np.cos(phi), np.sin(phi)]) - geometry.base
-    c2 = (wrist @ wrist - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
-    if not abs(c2) <= 1.0:
+    phi = x[:, 2]
+    wrist = x[:, :2] - l3 * np.column_stack([np.cos(phi), np.sin(phi)]) - geometry.base
+    c2 = (np.einsum("ij,ij->i", wrist, wrist) - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
+    out = ~(np.abs(c2) <= 1.0)
+    if out.any():
+        k = int(np.argmax(out))
         raise UnreachableError(
-            f"arm {arm} cannot reach the grasp at s = {s:.6g}: its wrist at "
-            f"{tuple(np.round(wrist + geometry.base, 6))} m is {np.linalg.norm(wrist):.6g} m from "
-            f"the base, outside [{abs(l1 - l2):.6g}, {l1 + l2:.6g}] m")
+            f"arm {arm} cannot reach the grasp at s = {s[k]:.6g}: its wrist at "
+            f"{tuple(np.round(wrist[k] + geometry.base, 6))} m is {np.linalg.norm(wrist[k]):.6g} m "
+            f"from the base, outside [{abs(l1 - l2):.6g}, {l1 + l2:.6g}] m")
     q2 = elbow_sign * np.arccos(c2)
-    if abs(np.sin(q2)) < SINGULAR_SIN_Q2:
-        raise UnreachableError(f"arm {arm} is singular at s = {s:.6g} (q2 = {q2:.6g} rad)")
-    q1 = np.arctan2(wrist[1], wrist[0]) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
-    q = np.array([q1, q2, phi - q1 - q2])
+    singular = np.abs(np.sin(q2)) < SINGULAR_SIN_Q2
+    if singular.any():
+        k = int(np.argmax(singular))
+        raise UnreachableError(f"arm {arm} is singular at s = {s[k]:.6g} (q2 = {q2[k]:.6g} rad)")
+    q1 = np.arctan2(wrist[:, 1], wrist[:, 0]) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
+    q = np.column_stack([q1, q2, phi - q1 - q2])
     jacobian, drift = _task_jacobian(geometry.lengths, q)
-    dq = np.linalg.solve(jacobian, dx)
-    ddq = np.linalg.solve(jacobian, ddx - drift(dq))
+    dq = np.linalg.solve(jacobian, dx[..., None])[..., 0]
+    ddq = np.linalg.solve(jacobian, (ddx - drift(dq))[..., None])[..., 0]
     return q, dq, ddq
 
 
 def _task_jacobian(lengths, q):
-    """J (3x3) of the tip task and a function dq -> Jdot dq (3,)."""
-    angles = np.cumsum(q)
+    """J (m, 3, 3) of the tip task and a function dq (m, 3) -> Jdot dq (m, 3)."""
+    angles = np.cumsum(q, axis=1)
     sin, cos = lengths * np.sin(angles), lengths * np.cos(angles)
     # Column j sums the links k >= j.
-    jacobian = np.vstack([-np.cumsum(sin[::-1])[::-1], np.cumsum(cos[::-1])[::-1], np.ones(3)])
+    tail = lambda a: np.cumsum(a[:, ::-1], axis=1)[:, ::-1]
+    jacobian = np.stack([-tail(sin), tail(cos), np.ones_like(q)], axis=1)
 
     def drift(dq):
-        rates = np.cumsum(dq) ** 2
-        return np.array([-cos @ rates, -sin @ rates, 0.0])
+        rates = np.cumsum(dq, axis=1) ** 2
+        return np.column_stack([-np.sum(cos * rates, axis=1), -np.sum(sin * rates, axis=1),
+                                np.zeros(len(q))])
 
     return jacobian, drift
 
@@ -125,19 +129,25 @@ class JointPath:
         self.tip_angles = tuple(float(a) for a in tip_angles)
         self.elbow_signs = tuple(elbow_signs)
 
-    def evaluate(self, s):
-        """The :class:`JointPathPoint` at ``s``; raises UnreachableError naming s and the arm."""
-        point = self.path.evaluate(s)
+    def evaluate_many(self, s):
+        """q, q', q'' of both arms at the path parameters ``s`` (m,): each shape (m, 2, 3).
+
+        Raises:
+            UnreachableError: naming the first unreachable s and the arm.
+        """
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        point = self.path.evaluate_many(s)
         rows = []
         for arm, (geometry, offset, angle, sign) in enumerate(
                 zip(self.geometries, self.grasp_offsets, self.tip_angles, self.elbow_signs)):
             task = grasp_task(point, offset, angle)
-            rows.append(inverse_kinematics(geometry, sign, *task, s=float(s), arm=arm + 1))
-        q, dq, ddq = (np.array(parts) for parts in zip(*rows))
-        return JointPathPoint(q, dq, ddq)
+            rows.append(inverse_kinematics(geometry, sign, *task, s=s, arm=arm + 1))
+        return JointPathPoint(*(np.stack(parts, axis=1) for parts in zip(*rows)))
+
+    def evaluate(self, s):
+        """The :class:`JointPathPoint` at one ``s``: q, q', q'' each shape (2, 3)."""
+        return JointPathPoint(*(part[0] for part in self.evaluate_many([s])))
 
     def check_reachable(self, num_samples=201):
-        """Raise UnreachableError at the first unreachable s of a uniform sample (and both ends)."""
-        for s in np.linspace(0.0, 1.0, num_samples):
-            self.evaluate(s)
-
+        """Raise UnreachableError at the first unreachable s of a uniform sample (ends included)."""
+        self.evaluate_many(np.linspace(0.0, 1.0, num_samples))

@@ -1,16 +1,20 @@
 """The linear program of paper Sec. 3.3 (eq. 10-13): exact extreme path accelerations.
 
-At a phase-plane point (s, sdot) the decision variables are
-x = [tau (6), F (12), sddot] (two arms, 3 joints each, a 6-D wrench per arm):
+At a path point s the decision variables are x = [tau (6), F (12), sddot, sdot^2]
+(two arms, 3 joints each, a 6-D wrench per arm; sdot^2 is a variable so that
+the same program serves a phase-plane point and a planning stage):
 
-    min / max  sddot                                                  (10)
-    tau - J^T F - a sddot = b sdot^2 + g                              (11, arms)
-    sum_i B_i F_i - H sddot = c_v sdot^2 + c_g                        (11, object)
+    min / max  sddot  (or sdot^2)                                     (10)
+    tau - J^T F - a sddot - b sdot^2 = g                              (11, arms)
+    sum_i B_i F_i - H sddot - c_v sdot^2 = c_g                        (11, object)
     F_I^- <= Lambda F <= F_I^+                                        (12, eq. 8)
     tau^- <= tau <= tau^+                                             (13)
 
-The program is built once (Drake ``MathematicalProgram``) and updated in
-place for every (s, sdot); it is solved with ``ClpSolver``.
+For a planning stage of length delta, an optional row bounds
+sdot^2 + 2 delta sddot (the next gridpoint's sdot^2), and the interpolation
+discretization adds a copy of (11)-(13) at the next gridpoint with the same
+sddot and sdot^2 + 2 delta sddot there. The program is built once (Drake
+``MathematicalProgram``), updated in place, and solved with ``ClpSolver``.
 """
 
 from typing import NamedTuple
@@ -21,17 +25,19 @@ from pydrake.solvers import ClpSolver, MathematicalProgram, SolutionResult
 from cmms_drake.model import NUM_ARMS
 
 NUM_JOINTS = 3
+_TAU, _F = NUM_ARMS * NUM_JOINTS, NUM_ARMS * 6
 #: Torque bound used to tell torque infeasibility from internal-force infeasibility.
 _RELAXED_TORQUE = 1e9
 
 
 class LppSolution(NamedTuple):
-    """One solve of the LP: the extreme sddot (1/s^2), torques (2, 3) N m and wrenches (2, 6).
+    """One solve: the optimal sddot (1/s^2) and sdot^2 (1/s^2), torques (2, 3) N m, wrenches (2, 6).
 
-    Where sddot is unbounded (+-inf) the torques and wrenches are None.
+    Where the objective is unbounded (+-inf) the other fields are None.
     """
 
     sddot: float
+    x: float
     torques: np.ndarray
     wrenches: np.ndarray
 
@@ -45,8 +51,58 @@ class LppStatus(NamedTuple):
     maximum: LppSolution
 
 
+class _PointBlock:
+    """Variables and rows (11)-(13) of one path point inside the program."""
+
+    def __init__(self, prog, limits, internal_bounds, soft_contact, load_split, name):
+        self.tau = prog.NewContinuousVariables(_TAU, f"tau{name}")
+        self.F = prog.NewContinuousVariables(_F, f"F{name}")
+        self.torque_box = prog.AddBoundingBoxConstraint(-limits, limits, self.tau)
+        if soft_contact:
+            for arm in range(NUM_ARMS):
+                prog.AddBoundingBoxConstraint(0.0, 0.0, self.F[6 * arm:6 * arm + 3])
+        self.internal = None
+        if internal_bounds is not None:
+            lower, upper = (np.asarray(b, dtype=float).ravel() for b in internal_bounds)
+            self.rows = np.flatnonzero(np.isfinite(lower) | np.isfinite(upper))
+            self.lower, self.upper = lower[self.rows], upper[self.rows]
+            if self.rows.size:
+                self.internal = prog.AddLinearConstraint(
+                    np.zeros((self.rows.size, _F)), self.lower, self.upper, self.F)
+        self.split = load_split
+        self.dynamics = None  # added by LppProblem (needs sddot and sdot^2)
+        self.split_rows = None
+
+    def load(self, c, u_shift):
+        """Rows (11)-(12) for coefficients ``c`` at a point whose sddot is u and sdot^2 is x + u_shift u."""
+        A = np.zeros((12, _TAU + _F + 2))
+        A[:6, :_TAU] = np.eye(_TAU)
+        for arm in range(NUM_ARMS):
+            rows, cols = slice(3 * arm, 3 * arm + 3), slice(_TAU + 6 * arm, _TAU + 6 * arm + 6)
+            A[rows, cols] = -c.J[arm].T
+            A[6:, cols] = c.B[arm]
+        # The point's sdot^2 is x + u_shift u; its sddot is u.
+        A[:6, -2] = -(c.a.ravel() + u_shift * c.b.ravel())
+        A[:6, -1] = -c.b.ravel()
+        A[6:, -2] = -(c.H + u_shift * c.c_v)
+        A[6:, -1] = -c.c_v
+        self.dynamics.evaluator().UpdateCoefficients(A, np.concatenate([c.g.ravel(), c.c_g]))
+        if self.internal is not None:
+            block = np.zeros((12, _F))
+            for arm in range(NUM_ARMS):
+                block[6 * arm:6 * arm + 6, 6 * arm:6 * arm + 6] = c.path_frame
+            self.internal.evaluator().UpdateCoefficients(block[self.rows], self.lower, self.upper)
+        if self.split is not None:
+            alpha, eps = self.split
+            S = np.zeros((6, 8))  # [F_1, sddot, sdot^2]
+            S[:, :6] = np.eye(6)
+            S[:, -2] = -alpha * (c.H + u_shift * c.c_v)
+            S[:, -1] = -alpha * c.c_v
+            self.split_rows.evaluator().UpdateCoefficients(S, alpha * c.c_g + eps)
+
+
 class LppProblem:
-    """The LP of eq. (10)-(13) for two arms, built once and updated for each (s, sdot).
+    """The LP of eq. (10)-(13) for two arms, built once and updated in place.
 
     Args:
         torque_limits: shape (2, 3), N m (symmetric bounds).
@@ -56,100 +112,96 @@ class LppProblem:
         soft_contact: if True the moment part of each F_i is zero (point contact).
         load_split: None, or (alpha, eps_1 (6,)): adds F_1 = alpha P + eps_1,
             the OLD model of eq. (29) as an LP (a cross-check of "fixed").
+        interpolation: add the constraints of the next gridpoint (planning stages).
     """
 
-    def __init__(self, torque_limits, internal_bounds=None, soft_contact=False, load_split=None):
+    def __init__(self, torque_limits, internal_bounds=None, soft_contact=False, load_split=None,
+                 interpolation=False):
         self._limits = np.asarray(torque_limits, dtype=float).ravel()
-        prog = MathematicalProgram()
-        self.tau = prog.NewContinuousVariables(NUM_ARMS * NUM_JOINTS, "tau")
-        self.F = prog.NewContinuousVariables(NUM_ARMS * 6, "F")
-        self.sddot = prog.NewContinuousVariables(1, "sddot")
-        self.x = np.concatenate([self.tau, self.F, self.sddot])
-        n = self.x.size
-        self._dynamics = prog.AddLinearEqualityConstraint(np.zeros((12, n)), np.zeros(12), self.x)
-        self._torque_box = prog.AddBoundingBoxConstraint(-self._limits, self._limits, self.tau)
-        if soft_contact:
-            for arm in range(NUM_ARMS):
-                prog.AddBoundingBoxConstraint(0.0, 0.0, self.F[6 * arm:6 * arm + 3])
-        self._internal = None
-        if internal_bounds is not None:
-            lower, upper = (np.asarray(b, dtype=float).ravel() for b in internal_bounds)
-            self._internal_rows = np.flatnonzero(np.isfinite(lower) | np.isfinite(upper))
-            self._internal_lower, self._internal_upper = lower, upper
-            if self._internal_rows.size:
-                rows = self._internal_rows.size
-                self._internal = prog.AddLinearConstraint(
-                    np.zeros((rows, n)), lower[self._internal_rows], upper[self._internal_rows], self.x)
-        self._split = None
         if load_split is not None:
-            self._alpha, self._eps = float(load_split[0]), np.asarray(load_split[1], dtype=float)
-            self._split = prog.AddLinearEqualityConstraint(np.zeros((6, n)), np.zeros(6), self.x)
-        self._cost = prog.AddLinearCost(np.zeros(n), 0.0, self.x)
+            load_split = (float(load_split[0]), np.asarray(load_split[1], dtype=float))
+        prog = MathematicalProgram()
+        self.u = prog.NewContinuousVariables(1, "sddot")
+        self.x = prog.NewContinuousVariables(1, "sdot2")
+        ux = np.concatenate([self.u, self.x])
+        self._x_box = prog.AddBoundingBoxConstraint(0.0, np.inf, self.x)
+        self._line = prog.AddLinearConstraint(np.array([[0.0, 1.0]]), [-np.inf], [np.inf], ux)
+        self._blocks = []
+        for name in ("", "_next")[:1 + bool(interpolation)]:
+            block = _PointBlock(prog, self._limits, internal_bounds, soft_contact, load_split, name)
+            block.dynamics = prog.AddLinearEqualityConstraint(
+                np.zeros((12, _TAU + _F + 2)), np.zeros(12), np.concatenate([block.tau, block.F, ux]))
+            if load_split is not None:
+                block.split_rows = prog.AddLinearEqualityConstraint(
+                    np.zeros((6, 8)), np.zeros(6), np.concatenate([block.F[:6], ux]))
+            self._blocks.append(block)
+        self.interpolation = bool(interpolation)
+        self._cost = prog.AddLinearCost(np.zeros(2), 0.0, ux)
         self.prog = prog
         self._solver = ClpSolver()
+        self._delta = 0.0
 
-    def update(self, coefficients, sdot):
-        """Load the coefficients of eq. (11)-(12) at (s, sdot) into the program."""
-        c = coefficients
-        x2 = sdot ** 2
-        n = self.x.size
-        A = np.zeros((12, n))
-        A[:6, :6] = np.eye(6)
-        for arm in range(NUM_ARMS):
-            rows, cols = slice(3 * arm, 3 * arm + 3), slice(6 + 6 * arm, 12 + 6 * arm)
-            A[rows, cols] = -c.J[arm].T
-            A[6:, cols] = c.B[arm]
-        A[:6, -1] = -c.a.ravel()
-        A[6:, -1] = -c.H
-        rhs = np.concatenate([(c.b * x2 + c.g).ravel(), c.c_v * x2 + c.c_g])
-        self._dynamics.evaluator().UpdateCoefficients(A, rhs)
-        if self._internal is not None:
-            block = np.zeros((12, n))
-            for arm in range(NUM_ARMS):
-                block[6 * arm:6 * arm + 6, 6 + 6 * arm:12 + 6 * arm] = c.path_frame
-            rows = self._internal_rows
-            self._internal.evaluator().UpdateCoefficients(
-                block[rows], self._internal_lower[rows], self._internal_upper[rows])
-        if self._split is not None:
-            S = np.zeros((6, n))
-            S[:, 6:12] = np.eye(6)
-            S[:, -1] = -self._alpha * c.H
-            self._split.evaluator().UpdateCoefficients(
-                S, self._alpha * (c.c_v * x2 + c.c_g) + self._eps)
+    def set_stage(self, coefficients, next_coefficients=None, delta=0.0):
+        """Load the point's coefficients (and, with interpolation, the next gridpoint's at s + delta)."""
+        self._blocks[0].load(coefficients, 0.0)
+        if self.interpolation:
+            self._blocks[1].load(next_coefficients, 2.0 * delta)
+        self._delta = float(delta)
+        self._line.evaluator().UpdateCoefficients(np.array([[2.0 * delta, 1.0]]), [-np.inf], [np.inf])
 
-    def solve(self, coefficients, sdot):
-        """Minimum and maximum sddot at (s, sdot) (eq. 10), as an :class:`LppStatus`."""
-        self.update(coefficients, sdot)
-        maximum, status = self._extreme(-1.0)
-        if status != SolutionResult.kSolutionFound:
-            return LppStatus(False, self._reason(status), None, None)
-        minimum, status = self._extreme(1.0)
-        return LppStatus(True, "", minimum, maximum)
+    def set_x(self, lower, upper=None):
+        """Bounds on sdot^2 (1/s^2); ``upper`` defaults to ``lower`` (a fixed speed)."""
+        self._x_box.evaluator().set_bounds([lower], [lower if upper is None else upper])
 
-    def _extreme(self, sign):
-        cost = np.zeros(self.x.size)
-        cost[-1] = sign
+    def set_next_x(self, lower, upper):
+        """Bounds on sdot^2 + 2 delta sddot, the next gridpoint's sdot^2."""
+        self._line.evaluator().set_bounds([lower], [upper])
+
+    def extreme(self, variable, sign):
+        """Optimize ``variable`` ("u" or "x"): sign +1 maximizes, -1 minimizes.
+
+        Returns:
+            (SolutionResult, LppSolution or None).
+        """
+        cost = np.zeros(2)
+        cost[0 if variable == "u" else 1] = -float(sign)
         self._cost.evaluator().UpdateCoefficients(cost, 0.0)
         result = self._solver.Solve(self.prog)
         status = result.get_solution_result()
-        if status == SolutionResult.kUnbounded or status == SolutionResult.kDualInfeasible:
-            unbounded = -sign * np.inf
-            return LppSolution(unbounded, None, None), SolutionResult.kSolutionFound
+        if status in (SolutionResult.kUnbounded, SolutionResult.kDualInfeasible):
+            value = sign * np.inf
+            return SolutionResult.kSolutionFound, LppSolution(
+                value if variable == "u" else np.nan, value if variable == "x" else np.nan, None, None)
         if status != SolutionResult.kSolutionFound:
-            return None, status
-        values = result.GetSolution(self.x)
-        return LppSolution(float(values[-1]), values[:6].reshape(2, 3),
-                           values[6:18].reshape(2, 6)), status
+            return status, None
+        block = self._blocks[0]
+        return status, LppSolution(
+            float(result.GetSolution(self.u)[0]), float(result.GetSolution(self.x)[0]),
+            result.GetSolution(block.tau).reshape(NUM_ARMS, NUM_JOINTS),
+            result.GetSolution(block.F).reshape(NUM_ARMS, 6))
 
-    def _reason(self, status):
-        """Why the program has no solution: torque limits, or the force constraints alone."""
-        self._torque_box.evaluator().set_bounds(
-            -np.full(self._limits.size, _RELAXED_TORQUE), np.full(self._limits.size, _RELAXED_TORQUE))
-        _, relaxed = self._extreme(-1.0)
-        self._torque_box.evaluator().set_bounds(-self._limits, self._limits)
-        if relaxed == SolutionResult.kSolutionFound:
+    def solve(self, coefficients, sdot):
+        """Minimum and maximum sddot at the phase-plane point (s, sdot) (eq. 10)."""
+        self.set_stage(coefficients, coefficients)
+        self.set_x(sdot ** 2)
+        self.set_next_x(-np.inf, np.inf)
+        status, maximum = self.extreme("u", +1)
+        if status != SolutionResult.kSolutionFound:
+            return LppStatus(False, self.reason(), None, None)
+        _, minimum = self.extreme("u", -1)
+        return LppStatus(True, "", minimum, maximum)
+
+    def reason(self):
+        """Why the program, as loaded, has no solution: torque limits, or the force constraints."""
+        relaxed = np.full(self._limits.size, _RELAXED_TORQUE)
+        for block in self._blocks:
+            block.torque_box.evaluator().set_bounds(-relaxed, relaxed)
+        status, _ = self.extreme("u", +1)
+        for block in self._blocks:
+            block.torque_box.evaluator().set_bounds(-self._limits, self._limits)
+        if status == SolutionResult.kSolutionFound:
             return "the joint torque limits admit no path acceleration"
-        if self._internal is not None:
+        if self._blocks[0].internal is not None:
             return ("the internal-force limits cannot hold the object: no end-effector wrenches "
                     "within them supply the required wrench P")
-        return f"the object's equation (6) has no solution ({status})"
+        return "the object's equation (6) has no solution"

@@ -17,9 +17,10 @@ class PathPoint(NamedTuple):
     """The object's pose and its s-derivatives at one s, in the paper's plane.
 
     Attributes:
-        p, dp, ddp: centre of mass p(s), p'(s), p''(s), shape (2,), m.
+        p, dp, ddp: centre of mass p(s), p'(s), p''(s), shape (2,), m
+            (shape (m, 2) from :meth:`ObjectPath.evaluate_many`).
         theta, dtheta, ddtheta: rotation angle (counter-clockwise) and its
-            derivatives, rad.
+            derivatives, rad (shape (m,) from ``evaluate_many``).
     """
 
     p: np.ndarray
@@ -42,25 +43,19 @@ def check_path_parameter(s):
 
 
 class ObjectPath:
-    """Base class of object paths, s in [0, 1] (normalized, REFERENCE.md Sec. 1)."""
+    """Base class of object paths, s in [0, 1] (normalized, REFERENCE.md Sec. 1).
 
-    def evaluate(self, s):
-        """The :class:`PathPoint` at ``s``."""
+    Subclasses implement :meth:`evaluate_many`.
+    """
+
+    def evaluate_many(self, s):
+        """The :class:`PathPoint` at the m values ``s``: p, dp, ddp shape (m, 2), angles (m,)."""
         raise NotImplementedError
 
-    def frame(self, s):
-        """The path frame of eq. (8) in the paper's plane at ``s``.
-
-        Returns:
-            (e_t, e_n): unit tangent and in-plane normal (e_t turned +90 deg),
-            each shape (2,); the binormal is the plane's normal.
-        """
-        dp = self.evaluate(s).dp
-        norm = np.linalg.norm(dp)
-        if norm == 0.0:
-            raise CmmsError(f"the path has no tangent at s = {s}: p'(s) = 0")
-        e_t = dp / norm
-        return e_t, np.array([-e_t[1], e_t[0]])
+    def evaluate(self, s):
+        """The :class:`PathPoint` at one ``s``: p, dp, ddp shape (2,), angles float."""
+        point = self.evaluate_many(np.array([check_path_parameter(s)]))
+        return PathPoint(*(part[0] for part in point))
 
 
 class StraightLinePath(ObjectPath):
@@ -78,7 +73,9 @@ class StraightLinePath(ObjectPath):
         if np.allclose(self.start, self.end):
             raise CmmsError(f"straight path from {start} to {end} has no length")
 
-    def evaluate(self, s):
-        s = check_path_parameter(s)
+    def evaluate_many(self, s):
+        s = np.asarray(s, dtype=float)
         delta = self.end - self.start
-        return PathPoint(self.start + s * delta, delta, np.zeros(2), self.theta, 0.0, 0.0)
+        m = s.size
+        return PathPoint(self.start + s[:, None] * delta, np.tile(delta, (m, 1)), np.zeros((m, 2)),
+                         np.full(m, self.theta), np.zeros(m), np.zeros(m))

@@ -48,10 +48,10 @@ def test_ik_second_derivative_with_rotating_task():
     x = lambda t: task(q0 + dq0 * t + 0.5 * ddq0 * t * t)
     dx = (x(h) - x(-h)) / (2 * h)
     ddx = (x(h) - 2 * x(0) + x(-h)) / h ** 2
-    q, dq, ddq = inverse_kinematics(geometry, 1, x(0), dx, ddx, s=0.0, arm=1)
-    np.testing.assert_allclose(q, q0, atol=1e-12)
-    np.testing.assert_allclose(dq, dq0, atol=1e-7)
-    np.testing.assert_allclose(ddq, ddq0, atol=1e-5)
+    q, dq, ddq = inverse_kinematics(geometry, 1, x(0)[None], dx[None], ddx[None], s=[0.0], arm=1)
+    np.testing.assert_allclose(q[0], q0, atol=1e-12)
+    np.testing.assert_allclose(dq[0], dq0, atol=1e-7)
+    np.testing.assert_allclose(ddq[0], ddq0, atol=1e-5)
 
 
 def test_unreachable_path_end_names_s_and_arm():
