@@ -92,14 +92,17 @@ class CmmsProblem:
         self._lpp = {}
         self.internal_wrench = internal_wrench(scenario)
 
-    def lpp(self, load_split=None):
-        """The :class:`~cmms_drake.lpp.LppProblem` (one per load split), built on first use."""
-        if load_split not in self._lpp:
+    def lpp(self, load_split=None, interpolation=False):
+        """The :class:`~cmms_drake.lpp.LppProblem` for a load split (None: free) and
+        discretization, built on first use."""
+        key = (load_split, interpolation)
+        if key not in self._lpp:
             split = None if load_split is None else (load_split, self.internal_wrench)
-            self._lpp[load_split] = LppProblem(
+            self._lpp[key] = LppProblem(
                 self.scenario.torque_limits, self._internal_bounds,
-                soft_contact=self.scenario.contact == "soft", load_split=split)
-        return self._lpp[load_split]
+                soft_contact=self.scenario.contact == "soft", load_split=split,
+                interpolation=interpolation)
+        return self._lpp[key]
 
     def acceleration_bounds(self, s, sdot, method="lpp", alpha=None, coefficients=None):
         """The :class:`AccelerationBounds` at (s, sdot); see :func:`acceleration_bounds`."""

@@ -57,29 +57,77 @@ class LoadSplitBounds(NamedTuple):
     alpha_max: float
 
 
-def load_split_rows(coefficients, sdot, internal_wrench, torque_limits):
-    """Rows of eq. (21)-(23) for two arms with rigid contact.
+class StageRows(NamedTuple):
+    """The torque rows of eq. (21)-(23) at one path point, in (alpha, u, x = sdot^2); each (n,).
+
+    tau_r = (a0_r + a1_r alpha) u + (p0_r + p1_r alpha) x + (q0_r + q1_r alpha)
+    must lie in [lower_r, upper_r] (N m).
+    """
+
+    a0: np.ndarray
+    a1: np.ndarray
+    p0: np.ndarray
+    p1: np.ndarray
+    q0: np.ndarray
+    q1: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def stage_rows(coefficients, internal_wrench, torque_limits):
+    """:class:`StageRows` of eq. (21) for two arms with rigid contact (arm 1 joints 1-3, then arm 2).
 
     Args:
         coefficients: :class:`~cmms_drake.dynamics.DynamicsCoefficients`.
-        sdot: path speed, 1/s.
         internal_wrench: eps_1 of eq. (29), shape (6,) [m; f] in the world; eps_2 = -eps_1.
         torque_limits: shape (2, 3), N m (symmetric).
-
-    Returns:
-        :class:`LoadSplitRows` with rows arm 1 joints 1-3, then arm 2 joints 1-3.
     """
     c = coefficients
-    x = sdot ** 2
-    K = c.J.transpose(0, 2, 1) @ c.H                       # J_i^T H, (2, 3)
-    Y = c.J.transpose(0, 2, 1) @ (c.c_v * x + c.c_g)       # J_i^T c, (2, 3)
-    eps = c.J.transpose(0, 2, 1) @ np.asarray(internal_wrench)
-    d = c.b * x + c.g + eps * np.array([[1.0], [-1.0]])
+    Jt = c.J.transpose(0, 2, 1)
+    K, Yv, Yg = Jt @ c.H, Jt @ c.c_v, Jt @ c.c_g        # J_i^T H, J_i^T c_v, J_i^T c_g: (2, 3)
+    eps = Jt @ np.asarray(internal_wrench)
     limits = np.asarray(torque_limits, dtype=float).ravel()
-    return LoadSplitRows(
+    # Arm 1 carries alpha P + eps, arm 2 (1 - alpha) P - eps (eq. 29).
+    return StageRows(
         a0=np.concatenate([c.a[0], c.a[1] + K[1]]), a1=np.concatenate([K[0], -K[1]]),
-        b0=np.concatenate([d[0], d[1] + Y[1]]), b1=np.concatenate([Y[0], -Y[1]]),
+        p0=np.concatenate([c.b[0], c.b[1] + Yv[1]]), p1=np.concatenate([Yv[0], -Yv[1]]),
+        q0=np.concatenate([c.g[0] + eps[0], c.g[1] - eps[1] + Yg[1]]), q1=np.concatenate([Yg[0], -Yg[1]]),
         lower=-limits, upper=limits)
+
+
+def sheared(rows, delta):
+    """The rows of the next gridpoint seen from a stage: its sdot^2 is x + 2 delta u, its sddot u."""
+    return rows._replace(a0=rows.a0 + 2.0 * delta * rows.p0, a1=rows.a1 + 2.0 * delta * rows.p1)
+
+
+def stacked(*rows):
+    """One :class:`StageRows` holding all rows of ``rows`` (sharing alpha)."""
+    return StageRows(*(np.concatenate(parts) for parts in zip(*rows)))
+
+
+def at_speed(rows, x):
+    """:class:`LoadSplitRows` in u at sdot^2 = ``x``."""
+    return LoadSplitRows(rows.a0, rows.a1, rows.p0 * x + rows.q0, rows.p1 * x + rows.q1,
+                         rows.lower, rows.upper)
+
+
+def on_line(rows, delta, k):
+    """:class:`LoadSplitRows` in x on the line x + 2 delta u = k (u eliminated; delta > 0)."""
+    h = 0.5 / delta
+    return LoadSplitRows(rows.p0 - h * rows.a0, rows.p1 - h * rows.a1,
+                         rows.q0 + h * k * rows.a0, rows.q1 + h * k * rows.a1, rows.lower, rows.upper)
+
+
+def bounded(rows, lower, upper):
+    """``rows`` and one more, lower <= y <= upper, on the rows' variable y itself."""
+    return LoadSplitRows(np.append(rows.a0, 1.0), np.append(rows.a1, 0.0), np.append(rows.b0, 0.0),
+                         np.append(rows.b1, 0.0), np.append(rows.lower, lower),
+                         np.append(rows.upper, upper))
+
+
+def load_split_rows(coefficients, sdot, internal_wrench, torque_limits):
+    """:class:`LoadSplitRows` (eq. 23) in u at the phase-plane point (s, sdot)."""
+    return at_speed(stage_rows(coefficients, internal_wrench, torque_limits), sdot ** 2)
 
 
 def limit_curves(rows, alphas):
@@ -109,11 +157,15 @@ def acceleration_curves(rows, alphas):
     return f.min(axis=0), g.max(axis=0)
 
 
-def candidate_alphas(rows):
-    """All alpha in [0, 1] where two limit curves meet, plus 0, 0.5 and 1 (sorted, shape (m,)).
+def candidate_alphas(rows, alpha_range=(0.0, 1.0)):
+    """All alpha in ``alpha_range`` where two limit curves meet, plus its ends and 0.5 if inside.
 
-    0.5 is not a corner; it lets a flat optimum settle on equal sharing.
+    Sorted, shape (m,). 0.5 is not a corner; it lets a flat optimum settle on
+    equal sharing. A range of one point (a fixed split) gives that point alone.
     """
+    low, high = alpha_range
+    if low == high:
+        return np.array([float(low)])
     n0 = np.concatenate([rows.upper - rows.b0, rows.lower - rows.b0])
     n1 = np.concatenate([-rows.b1, -rows.b1])
     d0 = np.concatenate([rows.a0, rows.a0])
@@ -123,9 +175,9 @@ def candidate_alphas(rows):
     A = n1[i] * d1[j] - n1[j] * d1[i]
     B = n0[i] * d1[j] + n1[i] * d0[j] - n0[j] * d1[i] - n1[j] * d0[i]
     C = n0[i] * d0[j] - n0[j] * d0[i]
-    roots = np.concatenate([_quadratic_roots(A, B, C), [0.0, 0.5, 1.0]])
-    roots = roots[np.isfinite(roots) & (roots >= -1e-12) & (roots <= 1.0 + 1e-12)]
-    return np.unique(np.clip(roots, 0.0, 1.0))
+    roots = np.concatenate([_quadratic_roots(A, B, C), [low, 0.5, high]])
+    roots = roots[np.isfinite(roots) & (roots >= low - 1e-12) & (roots <= high + 1e-12)]
+    return np.unique(np.clip(roots, low, high))
 
 
 def _quadratic_roots(A, B, C):
@@ -151,13 +203,16 @@ def fixed_split_interval(rows, alpha):
     return float(g[0]), float(f[0])
 
 
-def optimal_load_distribution(rows):
-    """OLD extreme accelerations over alpha in [0, 1] (Alg. 4.3 and 4.4, exact).
+def optimal_load_distribution(rows, alpha_range=(0.0, 1.0)):
+    """OLD extreme values of the rows' variable over alpha in ``alpha_range`` (Alg. 4.3, 4.4, exact).
+
+    The variable is u = sddot for rows at a phase-plane point; planners also
+    pass rows in x = sdot^2 (see :func:`on_line`).
 
     Returns:
-        :class:`LoadSplitBounds`, or None if no alpha admits any u.
+        :class:`LoadSplitBounds`, or None if no alpha admits any value.
     """
-    alphas = candidate_alphas(rows)
+    alphas = candidate_alphas(rows, alpha_range)
     f, g = acceleration_curves(rows, alphas)
     scale = np.maximum(1.0, np.maximum(np.abs(np.where(np.isfinite(f), f, 0.0)),
                                        np.abs(np.where(np.isfinite(g), g, 0.0))))

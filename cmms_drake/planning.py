@@ -1,0 +1,133 @@
+"""Time-optimal planning along the path: ``plan(scenario, method, integrator)`` -> :class:`Plan`.
+
+Both integrators work on the same stages (:mod:`cmms_drake.stages`):
+reachability (TOPP-RA, the default) and the paper's switching-point
+integration (:mod:`cmms_drake.switching`).
+"""
+
+import time
+
+import numpy as np
+
+from cmms_drake import old
+from cmms_drake.bounds import METHODS, CmmsProblem, _check_alpha
+from cmms_drake.dynamics import check_speed
+from cmms_drake.errors import CmmsError
+from cmms_drake.lpp import LppProblem
+from cmms_drake.reachability import reachability
+from cmms_drake.stages import LppStage, SplitStage
+from cmms_drake.trajectories import Plan, make_plan
+
+INTEGRATORS = ("reachability", "switching")
+DISCRETIZATIONS = ("collocation", "interpolation")
+
+
+def check_gridpoints(num_gridpoints=None, gridpoints=None):
+    """The gridpoints as a strictly increasing array from 0 to 1, or the package's error."""
+    if gridpoints is None:
+        if isinstance(num_gridpoints, bool) or not isinstance(num_gridpoints, (int, np.integer)) \
+                or num_gridpoints < 2:
+            raise CmmsError(f"num_gridpoints must be an integer >= 2, got {num_gridpoints!r}")
+        return np.linspace(0.0, 1.0, int(num_gridpoints))
+    try:
+        grid = np.asarray(gridpoints, dtype=float)
+    except (TypeError, ValueError):
+        raise CmmsError("gridpoints must be a sequence of numbers") from None
+    if grid.ndim != 1 or grid.size < 2 or not np.all(np.isfinite(grid)):
+        raise CmmsError(f"gridpoints must be a 1-D sequence of at least 2 finite numbers, got {gridpoints!r}")
+    if grid[0] != 0.0 or grid[-1] != 1.0:
+        raise CmmsError(f"gridpoints must run from s = 0 to s = 1, got {grid[0]} .. {grid[-1]}")
+    bad = np.flatnonzero(np.diff(grid) <= 0)
+    if bad.size:
+        raise CmmsError(f"gridpoints must increase strictly: s = {grid[bad[0]]} is followed by {grid[bad[0] + 1]}")
+    return grid
+
+
+def build_stages(problem, method, gridpoints, discretization="collocation", alpha=None):
+    """One stage per gridpoint for ``method`` ("lpp", "old", "fixed"); see :mod:`cmms_drake.stages`."""
+    coefficients = problem.dynamics.evaluate_many(gridpoints)
+    deltas = np.append(np.diff(gridpoints), 0.0)
+    interpolation = discretization == "interpolation"
+    N = len(gridpoints) - 1
+    if method == "lpp":
+        point, stage = problem.lpp(alpha), problem.lpp(alpha, interpolation=interpolation)
+        return [LppStage(stage if i < N else point, coefficients[i],
+                         coefficients[i + 1] if interpolation and i < N else None, deltas[i], alpha)
+                for i in range(N + 1)]
+    rows = [old.stage_rows(c, problem.internal_wrench, problem.scenario.torque_limits)
+            for c in coefficients]
+    if interpolation:
+        rows = [old.stacked(rows[i], old.sheared(rows[i + 1], deltas[i])) for i in range(N)] + rows[N:]
+    alpha_range = (0.0, 1.0) if method == "old" else (alpha, alpha)
+    return [SplitStage(rows[i], deltas[i], alpha_range) for i in range(N + 1)]
+
+
+def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, **options):
+    """The time-optimal trajectory of ``scenario`` along its path.
+
+    Args:
+        scenario: a :class:`~cmms_drake.scenario.Scenario`.
+        method: "lpp" (exact, Sec. 3.3), "old" (optimal load distribution,
+            Sec. 4) or "fixed" (a given load split, needs ``alpha``).
+        integrator: "reachability" (TOPP-RA, default) or "switching"
+            (the paper's switching-point integration).
+        num_gridpoints: number of uniform gridpoints in s (>= 2).
+        options:
+            alpha: load share of arm 1 in [0, 1] for "fixed".
+            gridpoints: user-given gridpoints (strictly increasing, 0 to 1).
+            discretization: "collocation" (default) or "interpolation"
+                (reachability only; constraints also at each stage's end).
+            sdot_start, sdot_end: path speed at s = 0 and s = 1 (default 0: rest), 1/s.
+            path: an :class:`~cmms_drake.path.ObjectPath` (default: the scenario's line).
+            problem: a :class:`~cmms_drake.bounds.CmmsProblem` to reuse.
+
+    Returns:
+        :class:`~cmms_drake.trajectories.Plan`.
+
+    Raises:
+        InfeasibleError: the path cannot be traversed within the limits.
+        CmmsError: bad input.
+    """
+    accepted = {"alpha", "gridpoints", "discretization", "sdot_start", "sdot_end", "path", "problem",
+                "step"}
+    unknown = sorted(set(options) - accepted)
+    if unknown:
+        raise CmmsError(f"unknown plan option(s) {unknown}; accepted: {sorted(accepted)}")
+    if method not in METHODS:
+        raise CmmsError(f"unknown method {method!r}; expected one of {METHODS}")
+    if integrator not in INTEGRATORS:
+        raise CmmsError(f"unknown integrator {integrator!r}; expected one of {INTEGRATORS}")
+    discretization = options.get("discretization", "collocation")
+    if discretization not in DISCRETIZATIONS:
+        raise CmmsError(f"unknown discretization {discretization!r}; expected one of {DISCRETIZATIONS}")
+    alpha = options.get("alpha")
+    if method == "fixed" and alpha is None:
+        raise CmmsError("method 'fixed' needs alpha= (the load share of arm 1 in [0, 1])")
+    alpha = None if alpha is None else _check_alpha(alpha)
+    if method == "old" and alpha is not None:
+        raise CmmsError("method 'old' chooses alpha itself; use method 'fixed' for a given alpha")
+    if scenario.contact != "rigid":
+        raise CmmsError("planning needs rigid contact (scenario.contact = 'rigid')")
+    x_start = check_speed(options.get("sdot_start", 0.0)) ** 2
+    x_end = check_speed(options.get("sdot_end", 0.0)) ** 2
+    gridpoints = check_gridpoints(num_gridpoints, options.get("gridpoints"))
+    started = time.perf_counter()
+    problem = options.get("problem") or CmmsProblem(scenario, options.get("path"))
+    if integrator == "reachability":
+        stages = build_stages(problem, method, gridpoints, discretization, alpha)
+        profile = reachability(stages, gridpoints, x_start, x_end)
+        steps = len(gridpoints) - 1
+        switching_points = _switches(profile)
+    else:
+        from cmms_drake.switching import switching_profile
+        profile, switching_points, steps = switching_profile(
+            problem, method, gridpoints, x_start, x_end, alpha)
+    compute_time = time.perf_counter() - started
+    return make_plan(problem, method, integrator, profile, switching_points, steps, compute_time)
+
+
+def _switches(profile):
+    """s where the profile turns from accelerating to braking (sddot from > 0 to < 0)."""
+    u = profile.u
+    turns = np.flatnonzero((u[:-1] > 0) & (u[1:] < 0)) + 1
+    return profile.gridpoints[turns]

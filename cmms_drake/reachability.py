@@ -1,0 +1,92 @@
+"""Reachability analysis (TOPP-RA; Pham and Pham 2018) over the stages of :mod:`cmms_drake.stages`.
+
+A backward pass computes the controllable sets K_i = [x_lo, x_hi] of sdot^2
+(from which the end speed can still be reached), then a forward greedy pass
+takes the largest sddot at each stage that keeps the next sdot^2 in K_{i+1}.
+The passes know the stages only through ``x_range`` and ``u_bounds``.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from cmms_drake.errors import InfeasibleError
+
+
+class Profile(NamedTuple):
+    """A phase-plane profile on N + 1 gridpoints.
+
+    Attributes:
+        gridpoints: s_i, shape (N + 1,).
+        x: sdot^2 at each gridpoint, shape (N + 1,), 1/s^2.
+        u: sddot of each stage (constant over [s_i, s_{i+1}]), shape (N,), 1/s^2.
+        alpha: load share of arm 1 per stage, shape (N,) (NaN-free; None for LPP).
+        wrenches: LP end-effector wrenches per stage at s_i, shape (N, 2, 6), or None.
+        controllable: K_i of the backward pass, shape (N + 1, 2) (None if not computed).
+    """
+
+    gridpoints: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    alpha: object
+    wrenches: object
+    controllable: object
+
+
+def _stage_infeasible(stages, gridpoints, first, what):
+    """InfeasibleError at the first gridpoint (from ``first`` on) whose own admissible set is empty."""
+    for i in range(len(stages)):
+        if stages[i].max_x() is None:
+            reason = getattr(stages[i], "reason", lambda: "no joint torques within the limits hold "
+                             "the object there for any load split")()
+            return InfeasibleError(f"the path is infeasible at s = {gridpoints[i]:.6g}: "
+                                   f"no admissible path acceleration at any speed ({reason})",
+                                   float(gridpoints[i]), None)
+    s = float(gridpoints[first])
+    return InfeasibleError(f"{what} at s = {s:.6g}", s, None)
+
+
+def controllable_sets(stages, gridpoints, x_end):
+    """Backward pass: K_i for i = N..0 (shape (N + 1, 2)); raises InfeasibleError."""
+    N = len(gridpoints) - 1
+    K = np.empty((N + 1, 2))
+    if stages[N].u_bounds(x_end) is None:
+        raise _stage_infeasible(stages, gridpoints, N, f"the end speed sdot^2 = {x_end:.6g} is not admissible")
+    K[N] = x_end
+    for i in range(N - 1, -1, -1):
+        step = stages[i].x_range(K[i + 1])
+        if step is None:
+            raise _stage_infeasible(
+                stages, gridpoints, i, "no speed can reach the controllable set of the next gridpoint")
+        K[i] = step
+    return K
+
+
+def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
+    """The time-optimal :class:`Profile` from sdot^2 = x_start at s_0 to x_end at s_N.
+
+    Raises:
+        InfeasibleError: naming the first infeasible s, or the unreachable start speed.
+    """
+    gridpoints = np.asarray(gridpoints, dtype=float)
+    K = controllable_sets(stages, gridpoints, x_end)
+    if not K[0, 0] - 1e-9 * max(1.0, K[0, 0]) <= x_start <= K[0, 1] + 1e-9 * max(1.0, K[0, 1]):
+        raise InfeasibleError(
+            f"the start speed sdot^2 = {x_start:.6g} at s = {gridpoints[0]:.6g} is outside the "
+            f"controllable set [{K[0, 0]:.6g}, {K[0, 1]:.6g}]: the end cannot be reached from it",
+            float(gridpoints[0]), float(np.sqrt(max(x_start, 0.0))))
+    N = len(gridpoints) - 1
+    x, u, alpha, wrenches = np.empty(N + 1), np.empty(N), np.empty(N), [None] * N
+    x[0] = np.clip(x_start, *K[0])
+    for i in range(N):
+        step = stages[i].u_bounds(x[i], K[i + 1])
+        if step is None:
+            raise InfeasibleError(f"forward pass lost the controllable set at s = {gridpoints[i]:.6g}",
+                                  float(gridpoints[i]), float(np.sqrt(x[i])))
+        delta = gridpoints[i + 1] - gridpoints[i]
+        x[i + 1] = np.clip(x[i] + 2.0 * delta * step.u_max, *K[i + 1])
+        u[i] = (x[i + 1] - x[i]) / (2.0 * delta)
+        alpha[i] = np.nan if step.alpha_max is None else step.alpha_max
+        wrenches[i] = step.wrenches
+    return Profile(gridpoints, x, u, None if np.isnan(alpha).all() else alpha,
+                   None if wrenches[0] is None else np.array(wrenches), K)

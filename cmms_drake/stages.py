@@ -1,0 +1,191 @@
+"""The admissible set of one planning stage in (sddot, sdot^2): the layer planners talk to.
+
+A planner sees each gridpoint s_i as a stage with three questions (toppra's
+split: constraints, solver wrappers, algorithms; each layer knows only the one
+below):
+
+* ``u_bounds(x, next_range)``: the extreme sddot at sdot^2 = x such that the
+  next gridpoint's sdot^2 = x + 2 delta sddot lies in ``next_range``;
+* ``x_range(next_range)``: the sdot^2 from which ``next_range`` is reachable
+  in one stage (a controllable-set step of TOPP-RA);
+* ``max_x()``: the maximum-velocity curve (MVC) at s_i, as sdot^2.
+
+:class:`LppStage` answers with the linear program of Sec. 3.3 (torques and
+wrenches stay decision variables). :class:`SplitStage` answers for OLD
+(alpha free in [0, 1]) and a fixed split (alpha given) with the closed form of
+Sec. 4: its admissible set is a union over alpha of convex polygons, and each
+question reduces exactly to a one-variable OLD problem (see the methods).
+With the interpolation discretization a stage also holds the constraints of
+the next gridpoint at (sddot, sdot^2 + 2 delta sddot), with the same alpha.
+"""
+
+from typing import NamedTuple, Optional
+
+import numpy as np
+from pydrake.solvers import SolutionResult
+
+from cmms_drake import old
+
+#: sdot^2 above this (1/s^2) is treated as unbounded by the MVC search.
+MAX_X = 1e8
+_BISECTIONS = 60
+
+
+class StageStep(NamedTuple):
+    """A stage's answer to ``u_bounds``: extreme sddot (1/s^2), the alphas, LP wrenches (2, 6)."""
+
+    u_min: float
+    u_max: float
+    alpha_min: Optional[float]
+    alpha_max: Optional[float]
+    wrenches: Optional[np.ndarray] = None
+
+
+def _next_u_interval(x, delta, next_range):
+    """sddot that takes x into next_range over a stage of length delta (all of R if no range)."""
+    if next_range is None or delta == 0.0:
+        return -np.inf, np.inf
+    return (next_range[0] - x) / (2.0 * delta), (next_range[1] - x) / (2.0 * delta)
+
+
+class SplitStage:
+    """A stage of OLD (``alpha_range`` = (0, 1)) or of a fixed split (alpha, alpha).
+
+    Args:
+        rows: :class:`~cmms_drake.old.StageRows` of the gridpoint (and, with
+            interpolation, the sheared rows of the next one).
+        delta: s_{i+1} - s_i (0 at the last gridpoint).
+        alpha_range: (low, high) of the load share of arm 1.
+    """
+
+    def __init__(self, rows, delta, alpha_range):
+        self.rows, self.delta, self.alpha_range = rows, float(delta), tuple(alpha_range)
+        self._mvc = None
+
+    def _solve(self, rows):
+        return old.optimal_load_distribution(rows, self.alpha_range)
+
+    def u_bounds(self, x, next_range=None):
+        """Exact OLD at sdot^2 = x with the extra row u in the interval reaching ``next_range``."""
+        low, high = _next_u_interval(x, self.delta, next_range)
+        rows = old.at_speed(self.rows, x)
+        result = self._solve(old.bounded(rows, low, high) if np.isfinite([low, high]).any() else rows)
+        return None if result is None else StageStep(*result)
+
+    def feasible(self, x, next_range=None):
+        """Whether some (alpha, u) is admissible at sdot^2 = x (reaching ``next_range`` if given)."""
+        return x >= 0.0 and self.u_bounds(x, next_range) is not None
+
+    def x_range(self, next_range):
+        """[min, max] sdot^2 from which ``next_range`` is reachable, or None.
+
+        On the faces x + 2 delta u = k (k an end of ``next_range``) u is
+        eliminated and OLD in x gives the extremes exactly (:func:`old.on_line`).
+        If the set's top or bottom lies inside the band instead, it is the
+        stage's own top (the MVC) or bottom, found by bisection on the exact
+        feasibility test.
+        """
+        faces = []
+        for k in sorted(set(next_range)):
+            result = self._solve(old.bounded(old.on_line(self.rows, self.delta, k), 0.0, np.inf))
+            if result is not None:
+                faces.append((result.sddot_min, result.sddot_max))
+        if faces:
+            low, high = min(f[0] for f in faces), max(f[1] for f in faces)
+        else:
+            top = self.max_x()
+            if top is None or not self.feasible(top, next_range):
+                return None
+            low = high = top
+        step = lambda x: 1e-9 * max(1.0, x)
+        if self.feasible(high + step(high), next_range):
+            high = self._boundary(high, self._upper_bracket(high), next_range)
+        if low > 0.0 and self.feasible(max(0.0, low - step(low)), next_range):
+            low = 0.0 if self.feasible(0.0, next_range) else self._boundary(low, 0.0, next_range)
+        return low, high
+
+    def max_x(self):
+        """The MVC: the largest admissible sdot^2 (bisection on the exact test), None if empty."""
+        if self._mvc is None:
+            start = self._some_feasible_x()
+            self._mvc = (None if start is None
+                         else self._boundary(start, self._upper_bracket(start), None))
+        return self._mvc
+
+    def _some_feasible_x(self):
+        if self.feasible(0.0):
+            return 0.0
+        for x in np.geomspace(1e-4, MAX_X, 97):
+            if self.feasible(x):
+                return x
+        return None
+
+    def _upper_bracket(self, x):
+        high = max(1.0, 4.0 * x)
+        while self.feasible(high) and high < MAX_X:
+            high *= 4.0
+        return high
+
+    def _boundary(self, inside, outside, next_range):
+        """Bisection between a feasible and an infeasible sdot^2; returns the feasible side."""
+        if self.feasible(outside, next_range):
+            return outside  # unbounded up to MAX_X
+        for _ in range(_BISECTIONS):
+            middle = 0.5 * (inside + outside)
+            if self.feasible(middle, next_range):
+                inside = middle
+            else:
+                outside = middle
+            if abs(outside - inside) <= 1e-12 * max(1.0, abs(inside)):
+                break
+        return inside
+
+
+class LppStage:
+    """A stage answered by the LP (eq. 10-13) with sdot^2 as a variable.
+
+    Args:
+        program: an :class:`~cmms_drake.lpp.LppProblem` (with interpolation
+            if ``next_coefficients`` is given); shared by all stages.
+        coefficients: the gridpoint's :class:`~cmms_drake.dynamics.DynamicsCoefficients`.
+        next_coefficients: the next gridpoint's (interpolation) or None.
+        delta: s_{i+1} - s_i (0 at the last gridpoint).
+        alpha: the fixed split the program holds, or None.
+    """
+
+    def __init__(self, program, coefficients, next_coefficients, delta, alpha=None):
+        self.program, self.delta, self.alpha = program, float(delta), alpha
+        self.coefficients, self.next_coefficients = coefficients, next_coefficients
+
+    def _load(self, next_range):
+        self.program.set_stage(self.coefficients, self.next_coefficients, self.delta)
+        low, high = (-np.inf, np.inf) if next_range is None or self.delta == 0.0 else next_range
+        self.program.set_next_x(low, high)
+
+    def u_bounds(self, x, next_range=None):
+        self._load(next_range)
+        self.program.set_x(x)
+        status, maximum = self.program.extreme("u", +1)
+        if status != SolutionResult.kSolutionFound:
+            return None
+        _, minimum = self.program.extreme("u", -1)
+        return StageStep(minimum.sddot, maximum.sddot, self.alpha, self.alpha, maximum.wrenches)
+
+    def x_range(self, next_range):
+        self._load(next_range)
+        self.program.set_x(0.0, np.inf)
+        status, high = self.program.extreme("x", +1)
+        if status != SolutionResult.kSolutionFound:
+            return None
+        _, low = self.program.extreme("x", -1)
+        return low.x, min(high.x, MAX_X)
+
+    def max_x(self):
+        self._load(None)
+        self.program.set_x(0.0, np.inf)
+        status, high = self.program.extreme("x", +1)
+        return None if status != SolutionResult.kSolutionFound else min(high.x, MAX_X)
+
+    def reason(self):
+        """Why the stage is infeasible (torque or internal-force limits), from the LP."""
+        return self.program.reason()
