@@ -92,16 +92,16 @@ class CmmsProblem:
         self._lpp = {}
         self.internal_wrench = internal_wrench(scenario)
 
-    def lpp(self, load_split=None, interpolation=False):
-        """The :class:`~cmms_drake.lpp.LppProblem` for a load split (None: free) and
-        discretization, built on first use."""
-        key = (load_split, interpolation)
+    def lpp(self, load_split=None, interpolation=False, regularized=False):
+        """The :class:`~cmms_drake.lpp.LppProblem` for a load split (None: free),
+        discretization and regularization, built on first use."""
+        key = (load_split, interpolation, regularized)
         if key not in self._lpp:
             split = None if load_split is None else (load_split, self.internal_wrench)
             self._lpp[key] = LppProblem(
                 self.scenario.torque_limits, self._internal_bounds,
                 soft_contact=self.scenario.contact == "soft", load_split=split,
-                interpolation=interpolation)
+                interpolation=interpolation, regularized=regularized)
         return self._lpp[key]
 
     def acceleration_bounds(self, s, sdot, method="lpp", alpha=None, coefficients=None):

@@ -141,16 +141,37 @@ class PathDynamics:
         joints = self.joint_path.evaluate_many(s)
         return [self._at(k, s[k], points, joints) for k in range(s.size)]
 
+    def set_motion(self, context, coefficients, sdot, sddot):
+        """Set q and v of the motion (s, sdot, sddot) in ``context``; return vdot (nv,).
+
+        ``coefficients`` are those of s (from :meth:`evaluate_many`); the object
+        path's derivatives come from ``self.path``.
+        """
+        plant, c = self.plant, coefficients
+        point = self.path.evaluate(c.s)
+        v1, v2 = self._path_velocities(point, c.dq, c.ddq)
+        for arm in range(NUM_ARMS):
+            plant.SetPositions(context, self.model.arms[arm], c.q[arm])
+        plant.SetFloatingBaseBodyPoseInWorldFrame(context, self.model.bar, plane_to_world(point.p, point.theta))
+        plant.SetVelocities(context, v1 * sdot)
+        return v1 * sddot + v2 * sdot ** 2
+
+    def _path_velocities(self, point, dq, ddq):
+        """d(v)/ds and d^2(v)/ds^2 of the plant's generalized velocities, each (nv,)."""
+        v1, v2 = np.zeros(self.plant.num_velocities()), np.zeros(self.plant.num_velocities())
+        for arm, index in enumerate(self._arm_v):
+            v1[index], v2[index] = dq[arm], ddq[arm]
+        v1[self._bar_v] = np.concatenate([point.dtheta * PLANE_NORMAL, plane_vector_to_world(point.dp)])
+        v2[self._bar_v] = np.concatenate([point.ddtheta * PLANE_NORMAL, plane_vector_to_world(point.ddp)])
+        return v1, v2
+
     def _at(self, k, s, points, joints):
         plant, context = self.plant, self.context
         point = PathPoint(*(part[k] for part in points))
         q, dq, ddq = joints.q[k], joints.dq[k], joints.ddq[k]
-        v1, v2 = np.zeros(plant.num_velocities()), np.zeros(plant.num_velocities())
-        for arm, index in enumerate(self._arm_v):  # d(v)/ds and d^2(v)/ds^2
+        v1, v2 = self._path_velocities(point, dq, ddq)
+        for arm in range(NUM_ARMS):
             plant.SetPositions(context, self.model.arms[arm], q[arm])
-            v1[index], v2[index] = dq[arm], ddq[arm]
-        v1[self._bar_v] = np.concatenate([point.dtheta * PLANE_NORMAL, plane_vector_to_world(point.dp)])
-        v2[self._bar_v] = np.concatenate([point.ddtheta * PLANE_NORMAL, plane_vector_to_world(point.ddp)])
         X_WB = plane_to_world(point.p, point.theta)
         plant.SetFloatingBaseBodyPoseInWorldFrame(context, self.model.bar, X_WB)
         plant.SetVelocities(context, v1)

@@ -113,10 +113,13 @@ class LppProblem:
         load_split: None, or (alpha, eps_1 (6,)): adds F_1 = alpha P + eps_1,
             the OLD model of eq. (29) as an LP (a cross-check of "fixed").
         interpolation: add the constraints of the next gridpoint (planning stages).
+        regularized: add slacks w >= |F_1 - F_2| so that :meth:`least_internal_wrenches`
+            can pick, among the wrenches of a given (sddot, sdot^2), those with the
+            least internal wrench (the LP's vertex solutions may squeeze the object hard).
     """
 
     def __init__(self, torque_limits, internal_bounds=None, soft_contact=False, load_split=None,
-                 interpolation=False):
+                 interpolation=False, regularized=False):
         self._limits = np.asarray(torque_limits, dtype=float).ravel()
         if load_split is not None:
             load_split = (float(load_split[0]), np.asarray(load_split[1], dtype=float))
@@ -125,6 +128,7 @@ class LppProblem:
         self.x = prog.NewContinuousVariables(1, "sdot2")
         ux = np.concatenate([self.u, self.x])
         self._x_box = prog.AddBoundingBoxConstraint(0.0, np.inf, self.x)
+        self._u_box = prog.AddBoundingBoxConstraint(-np.inf, np.inf, self.u)
         self._line = prog.AddLinearConstraint(np.array([[0.0, 1.0]]), [-np.inf], [np.inf], ux)
         self._blocks = []
         for name in ("", "_next")[:1 + bool(interpolation)]:
@@ -136,7 +140,16 @@ class LppProblem:
                     np.zeros((6, 8)), np.zeros(6), np.concatenate([block.F[:6], ux]))
             self._blocks.append(block)
         self.interpolation = bool(interpolation)
-        self._cost = prog.AddLinearCost(np.zeros(2), 0.0, ux)
+        cost_variables = ux
+        if regularized:
+            F = self._blocks[0].F
+            self._w = prog.NewContinuousVariables(6, "w")
+            I = np.eye(6)
+            for sign in (1.0, -1.0):  # +-(F_1 - F_2) - w <= 0
+                prog.AddLinearConstraint(np.hstack([sign * I, -sign * I, -I]), np.full(6, -np.inf),
+                                         np.zeros(6), np.concatenate([F[:6], F[6:], self._w]))
+            cost_variables = np.concatenate([ux, self._w])
+        self._cost = prog.AddLinearCost(np.zeros(cost_variables.size), 0.0, cost_variables)
         self.prog = prog
         self._solver = ClpSolver()
         self._delta = 0.0
@@ -163,7 +176,7 @@ class LppProblem:
         Returns:
             (SolutionResult, LppSolution or None).
         """
-        cost = np.zeros(2)
+        cost = np.zeros(self._cost.variables().size)
         cost[0 if variable == "u" else 1] = -float(sign)
         self._cost.evaluator().UpdateCoefficients(cost, 0.0)
         result = self._solver.Solve(self.prog)
@@ -179,6 +192,30 @@ class LppProblem:
             float(result.GetSolution(self.u)[0]), float(result.GetSolution(self.x)[0]),
             result.GetSolution(block.tau).reshape(NUM_ARMS, NUM_JOINTS),
             result.GetSolution(block.F).reshape(NUM_ARMS, 6))
+
+    def least_internal_wrenches(self, coefficients, x, u):
+        """Wrenches (2, 6) at (sdot^2, sddot) = (x, u) minimizing sum |F_1 - F_2|.
+
+        If u is (numerically) outside the admissible range at x it is clipped
+        into it; None if x itself is inadmissible.
+        """
+        self.set_stage(coefficients, coefficients)
+        self.set_x(x)
+        self.set_next_x(-np.inf, np.inf)
+        status, high = self.extreme("u", +1)
+        if status != SolutionResult.kSolutionFound:
+            return None
+        _, low = self.extreme("u", -1)
+        u = float(np.clip(u, low.sddot, high.sddot))
+        self._u_box.evaluator().set_bounds([u], [u])
+        cost = np.zeros(self._cost.variables().size)
+        cost[2:] = 1.0
+        self._cost.evaluator().UpdateCoefficients(cost, 0.0)
+        result = self._solver.Solve(self.prog)
+        self._u_box.evaluator().set_bounds([-np.inf], [np.inf])
+        if result.get_solution_result() != SolutionResult.kSolutionFound:
+            return None
+        return result.GetSolution(self._blocks[0].F).reshape(NUM_ARMS, 6)
 
     def solve(self, coefficients, sdot):
         """Minimum and maximum sddot at the phase-plane point (s, sdot) (eq. 10)."""

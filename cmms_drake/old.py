@@ -232,6 +232,26 @@ def _best(alphas, values, best):
     return int(np.flatnonzero(tie)[np.argmin(np.abs(alphas[tie] - 0.5))])
 
 
+def alpha_interval(rows, value, alpha_range=(0.0, 1.0)):
+    """The alphas in ``alpha_range`` that admit the variable's ``value``: (low, high) or None.
+
+    With the variable fixed each row of eq. (23) is linear in alpha, so the
+    admissible alphas are an interval (the exact test of a chosen sddot).
+    """
+    slope = rows.a1 * value + rows.b1
+    rest = rows.a0 * value + rows.b0
+    low, high = float(alpha_range[0]), float(alpha_range[1])
+    flat = np.abs(slope) <= POLE_TOLERANCE
+    tolerance = FEASIBILITY_TOLERANCE * np.maximum(1.0, np.abs(rows.upper))
+    if np.any(flat & ((rest < rows.lower - tolerance) | (rest > rows.upper + tolerance))):
+        return None
+    safe = np.where(flat, 1.0, slope)
+    ends = np.sort(np.stack([(rows.lower - rest) / safe, (rows.upper - rest) / safe]), axis=0)
+    low = max(low, float(np.max(np.where(flat, -np.inf, ends[0] - tolerance / np.abs(safe)))))
+    high = min(high, float(np.min(np.where(flat, np.inf, ends[1] + tolerance / np.abs(safe)))))
+    return (low, high) if low <= high else None
+
+
 def binding_rows(rows, alphas=None):
     """(upper_row, lower_row) that most nearly conflict: where max_r g_r - min_r f_r is least."""
     alphas = candidate_alphas(rows) if alphas is None else np.asarray(alphas)

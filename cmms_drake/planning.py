@@ -16,6 +16,7 @@ from cmms_drake.errors import CmmsError
 from cmms_drake.lpp import LppProblem
 from cmms_drake.reachability import reachability
 from cmms_drake.stages import LppStage, SplitStage
+from cmms_drake.switching import switching_integration
 from cmms_drake.trajectories import Plan, make_plan
 
 INTEGRATORS = ("reachability", "switching")
@@ -88,8 +89,7 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         InfeasibleError: the path cannot be traversed within the limits.
         CmmsError: bad input.
     """
-    accepted = {"alpha", "gridpoints", "discretization", "sdot_start", "sdot_end", "path", "problem",
-                "step"}
+    accepted = {"alpha", "gridpoints", "discretization", "sdot_start", "sdot_end", "path", "problem"}
     unknown = sorted(set(options) - accepted)
     if unknown:
         raise CmmsError(f"unknown plan option(s) {unknown}; accepted: {sorted(accepted)}")
@@ -119,9 +119,11 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         steps = len(gridpoints) - 1
         switching_points = _switches(profile)
     else:
-        from cmms_drake.switching import switching_profile
-        profile, switching_points, steps = switching_profile(
-            problem, method, gridpoints, x_start, x_end, alpha)
+        if discretization != "collocation":
+            raise CmmsError("the switching integrator evaluates the bounds at gridpoints: "
+                            "discretization 'interpolation' is for reachability")
+        stages = build_stages(problem, method, gridpoints, "collocation", alpha)
+        profile, switching_points, steps = switching_integration(stages, gridpoints, x_start, x_end)
     compute_time = time.perf_counter() - started
     return make_plan(problem, method, integrator, profile, switching_points, steps, compute_time)
 

@@ -20,8 +20,7 @@ class Profile(NamedTuple):
         gridpoints: s_i, shape (N + 1,).
         x: sdot^2 at each gridpoint, shape (N + 1,), 1/s^2.
         u: sddot of each stage (constant over [s_i, s_{i+1}]), shape (N,), 1/s^2.
-        alpha: load share of arm 1 per stage, shape (N,) (NaN-free; None for LPP).
-        wrenches: LP end-effector wrenches per stage at s_i, shape (N, 2, 6), or None.
+        alpha: load share of arm 1 per stage, shape (N,), or None (LPP).
         controllable: K_i of the backward pass, shape (N + 1, 2) (None if not computed).
     """
 
@@ -29,7 +28,6 @@ class Profile(NamedTuple):
     x: np.ndarray
     u: np.ndarray
     alpha: object
-    wrenches: object
     controllable: object
 
 
@@ -76,7 +74,7 @@ def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
             f"controllable set [{K[0, 0]:.6g}, {K[0, 1]:.6g}]: the end cannot be reached from it",
             float(gridpoints[0]), float(np.sqrt(max(x_start, 0.0))))
     N = len(gridpoints) - 1
-    x, u, alpha, wrenches = np.empty(N + 1), np.empty(N), np.empty(N), [None] * N
+    x, u, alpha = np.empty(N + 1), np.empty(N), np.empty(N)
     x[0] = np.clip(x_start, *K[0])
     for i in range(N):
         step = stages[i].u_bounds(x[i], K[i + 1])
@@ -86,7 +84,7 @@ def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
         delta = gridpoints[i + 1] - gridpoints[i]
         x[i + 1] = np.clip(x[i] + 2.0 * delta * step.u_max, *K[i + 1])
         u[i] = (x[i + 1] - x[i]) / (2.0 * delta)
-        alpha[i] = np.nan if step.alpha_max is None else step.alpha_max
-        wrenches[i] = step.wrenches
-    return Profile(gridpoints, x, u, None if np.isnan(alpha).all() else alpha,
-                   None if wrenches[0] is None else np.array(wrenches), K)
+        clipped = abs(u[i] - step.u_max) > 1e-9 * max(1.0, abs(step.u_max))
+        share = stages[i].split_at(x[i], u[i]) if clipped else step.alpha_max
+        alpha[i] = np.nan if share is None else share
+    return Profile(gridpoints, x, u, None if np.isnan(alpha).all() else alpha, K)

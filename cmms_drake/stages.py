@@ -32,13 +32,12 @@ _BISECTIONS = 60
 
 
 class StageStep(NamedTuple):
-    """A stage's answer to ``u_bounds``: extreme sddot (1/s^2), the alphas, LP wrenches (2, 6)."""
+    """A stage's answer to ``u_bounds``: extreme sddot (1/s^2) and the alphas (None for LPP)."""
 
     u_min: float
     u_max: float
     alpha_min: Optional[float]
     alpha_max: Optional[float]
-    wrenches: Optional[np.ndarray] = None
 
 
 def _next_u_interval(x, delta, next_range):
@@ -103,6 +102,16 @@ class SplitStage:
         if low > 0.0 and self.feasible(max(0.0, low - step(low)), next_range):
             low = 0.0 if self.feasible(0.0, next_range) else self._boundary(low, 0.0, next_range)
         return low, high
+
+    def split_at(self, x, u):
+        """The admissible alpha for sddot u at sdot^2 x nearest the one OLD picks at its
+        bound on u's side (that alpha itself if u is numerically outside)."""
+        step = self.u_bounds(x)
+        if step is None:
+            return np.nan
+        side = step.alpha_max if u >= 0.5 * (step.u_min + step.u_max) else step.alpha_min
+        interval = old.alpha_interval(old.at_speed(self.rows, x), u, self.alpha_range)
+        return side if interval is None else float(np.clip(side, *interval))
 
     def max_x(self):
         """The MVC: the largest admissible sdot^2 (bisection on the exact test), None if empty."""
@@ -169,7 +178,7 @@ class LppStage:
         if status != SolutionResult.kSolutionFound:
             return None
         _, minimum = self.program.extreme("u", -1)
-        return StageStep(minimum.sddot, maximum.sddot, self.alpha, self.alpha, maximum.wrenches)
+        return StageStep(minimum.sddot, maximum.sddot, self.alpha, self.alpha)
 
     def x_range(self, next_range):
         self._load(next_range)
@@ -179,6 +188,10 @@ class LppStage:
             return None
         _, low = self.program.extreme("x", -1)
         return low.x, min(high.x, MAX_X)
+
+    def split_at(self, x, u):
+        """The fixed alpha or None: the LP's split is its wrenches, which the Plan extracts."""
+        return self.alpha
 
     def max_x(self):
         self._load(None)

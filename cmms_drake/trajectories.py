@@ -10,10 +10,10 @@ the exact joint path and dynamics; they are built on first use.
 import functools
 
 import numpy as np
+from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
 from cmms_drake.errors import CmmsError
-from cmms_drake.model import NUM_ARMS
 
 SAMPLES_PER_STAGE = 10
 
@@ -76,52 +76,62 @@ class Plan:
 
     @functools.cached_property
     def _samples(self):
-        """Dense samples: times (M,), s, sdot, sddot (M,), the stage of each (M,)."""
+        """SAMPLES_PER_STAGE + 1 samples of every stage, ends included (the stage's
+        sddot holds up to its end): times, s, sdot, sddot and the stage, each (M,)."""
         N = self.gridpoints.size - 1
-        fractions = np.arange(SAMPLES_PER_STAGE) / SAMPLES_PER_STAGE
-        stage = np.append(np.repeat(np.arange(N), SAMPLES_PER_STAGE), N - 1)
-        dt = np.diff(self.times)
-        local = np.append(np.tile(fractions, N) * dt[stage[:-1]], dt[-1])
-        u = self.sddot[stage]
-        sdot0 = self.sdot[stage]
-        s = np.minimum(self.gridpoints[stage] + sdot0 * local + 0.5 * u * local ** 2, 1.0)
-        return self.times[stage] + local, np.maximum(s, 0.0), sdot0 + u * local, u, stage
+        fractions = np.linspace(0.0, 1.0, SAMPLES_PER_STAGE + 1)
+        stage = np.repeat(np.arange(N), fractions.size)
+        local = np.tile(fractions, N) * np.diff(self.times)[stage]
+        u, sdot0 = self.sddot[stage], self.sdot[stage]
+        s = np.clip(self.gridpoints[stage] + sdot0 * local + 0.5 * u * local ** 2, 0.0, 1.0)
+        return self.times[stage] + local, s, np.maximum(sdot0 + u * local, 0.0), u, stage
 
     @functools.cached_property
     def _sampled_dynamics(self):
         times, s, sdot, u, stage = self._samples
         coefficients = self.problem.dynamics.evaluate_many(s)
-        wrenches = np.array([self.wrench_split(c, sd, uu, k) for c, sd, uu, k in
-                             zip(coefficients, sdot, u, stage)])
+        fraction = np.tile(np.linspace(0.0, 1.0, SAMPLES_PER_STAGE + 1), self.gridpoints.size - 1)
+        wrenches = np.array([self.wrench_split(c, sd, uu, k, f) for c, sd, uu, k, f in
+                             zip(coefficients, sdot, u, stage, fraction)])
         torques = np.array([c.arm_torques(sd, uu, w) for c, sd, uu, w in
                             zip(coefficients, sdot, u, wrenches)])
         q = np.array([c.q.ravel() for c in coefficients])
         v = np.array([c.dq.ravel() for c in coefficients]) * sdot[:, None]
         return times, q, v, torques.reshape(len(times), -1), wrenches.reshape(len(times), -1)
 
-    def wrench_split(self, coefficients, sdot, sddot, stage):
+    def wrench_split(self, coefficients, sdot, sddot, stage, fraction=0.0):
         """End-effector wrenches (2, 6) of the plan at a point of ``stage``.
 
         Split methods: F_1 = alpha P + eps_1, F_2 = (1 - alpha) P - eps_1 (eq. 29).
-        LPP: F_1 = P / 2 + W, F_2 = P / 2 - W with the internal wrench W of the
-        LP solution at the stage's gridpoint.
+        LPP: F_1 = P / 2 + W, F_2 = P / 2 - W, with the internal wrench W linear
+        in ``fraction`` (0 at the stage's start, 1 at its end) between the LP
+        solutions at both ends (the stage's sddot; least sum |F_1 - F_2|).
         """
         P = coefficients.required_wrench(sdot, sddot)
         if self.alpha is not None:
             eps = self.problem.internal_wrench
             alpha = self.alpha[stage]
             return np.array([alpha * P + eps, (1.0 - alpha) * P - eps])
-        W = self._internal_wrenches[stage]
+        start, end = self._internal_wrenches[stage]
+        W = (1.0 - fraction) * start + fraction * end
         return np.array([0.5 * P + W, 0.5 * P - W])
 
     @functools.cached_property
     def _internal_wrenches(self):
-        """W per stage (N, 6) from the LP wrenches at each stage's gridpoint."""
-        profile = self._profile
-        coefficients = self.problem.dynamics.evaluate_many(self.gridpoints[:-1])
-        P = np.array([c.required_wrench(np.sqrt(max(x, 0.0)), u)
-                      for c, x, u in zip(coefficients, profile.x[:-1], profile.u)])
-        return profile.wrenches[:, 0] - 0.5 * P
+        """W at the start and end of each stage (N, 2, 6): (F_1 - F_2) / 2 of the least-internal
+        LP wrenches at (s_i, x_i) and (s_{i+1}, x_{i+1}), both with the stage's sddot."""
+        program = self.problem.lpp(regularized=True)
+        coefficients = self.problem.dynamics.evaluate_many(self.gridpoints)
+        x, u = np.maximum(self._profile.x, 0.0), self._profile.u
+
+        def internal(c, xi, ui):
+            F = program.least_internal_wrenches(c, xi, ui)
+            if F is None:
+                raise CmmsError(f"the plan leaves the admissible set at s = {c.s:.6g}")
+            return 0.5 * (F[0] - F[1])
+
+        return np.array([[internal(coefficients[i], x[i], u[i]), internal(coefficients[i + 1], x[i + 1], u[i])]
+                         for i in range(u.size)])
 
     @functools.cached_property
     def positions(self):
@@ -135,12 +145,12 @@ class Plan:
     @functools.cached_property
     def torques(self):
         times, _, _, torques, _ = self._sampled_dynamics
-        return _first_order_hold(times, torques)
+        return _piecewise_linear(times, torques)
 
     @functools.cached_property
     def wrenches(self):
         times, _, _, _, wrenches = self._sampled_dynamics
-        return _first_order_hold(times, wrenches)
+        return _piecewise_linear(times, wrenches)
 
     def alpha_at(self, t):
         """Load share of arm 1 at time ``t`` (s), None for LPP."""
@@ -150,19 +160,28 @@ class Plan:
         return float(self.alpha[stage])
 
 
-def _unique(times, values):
-    keep = np.append(np.diff(times) > 1e-12, True)
-    return times[keep], values[keep]
-
-
 def _hermite(times, values, rates):
+    """CubicHermite through samples whose repeated times (stage ends) are dropped."""
     keep = np.append(np.diff(times) > 1e-12, True)
     return PiecewisePolynomial.CubicHermite(times[keep], values[keep].T, rates[keep].T)
 
 
-def _first_order_hold(times, values):
-    times, values = _unique(times, values)
-    return PiecewisePolynomial.FirstOrderHold(times, values.T)
+def _piecewise_linear(times, values):
+    """Linear between consecutive samples of a stage, with a jump where a stage ends.
+
+    ``times`` (M,) holds SAMPLES_PER_STAGE + 1 samples per stage, ends included;
+    ``values`` (M, n).
+    """
+    per = SAMPLES_PER_STAGE + 1
+    starts = np.delete(np.arange(times.size - 1), np.arange(per - 1, times.size - 1, per))
+    rows = values.shape[1]
+    segments = []
+    for k in starts:
+        h = times[k + 1] - times[k]
+        slope = (values[k + 1] - values[k]) / h if h > 0 else np.zeros(rows)
+        segments.append(np.array([[Polynomial(np.array([values[k, r], slope[r]]))] for r in range(rows)]))
+    breaks = np.append(times[starts], times[-1])
+    return PiecewisePolynomial(segments, list(breaks))
 
 
 def make_plan(problem, method, integrator, profile, switching_points, steps, compute_time):

@@ -1,0 +1,178 @@
+"""The paper's switching-point integration (Shin and McKay 1985; Bobrow et al. 1985) on a grid.
+
+Integrate sdot^2 = x along s (dx/ds = 2 sddot) forward from the start at the
+maximum acceleration and backward from the end at the maximum deceleration,
+with Heun's method (second order) on the gridpoints. Where the forward curve
+runs into the maximum-velocity curve (MVC), the next switching point is the
+first gridpoint on the MVC from which both a backward deceleration curve and
+a forward acceleration curve stay admissible (a tangent or discontinuity
+point of the MVC); integration restarts from it. The profile is the lowest of
+the curves at each gridpoint. The acceleration bounds come from the same
+stages as reachability (LPP or OLD), queried without a next-stage constraint.
+"""
+
+import numpy as np
+
+from cmms_drake.errors import InfeasibleError
+from cmms_drake.reachability import Profile
+
+
+class _Integrator:
+    """Heun steps over the stages; counts the steps it takes."""
+
+    def __init__(self, stages, gridpoints):
+        self.stages, self.s = stages, gridpoints
+        self.steps = 0
+        self._mvc = {}
+
+    def mvc(self, i):
+        if i not in self._mvc:
+            top = self.stages[i].max_x()
+            self._mvc[i] = -np.inf if top is None else top
+        return self._mvc[i]
+
+    def bound(self, i, x, side):
+        """sddot_max (side +1) or sddot_min (side -1) at gridpoint i and sdot^2 = x, None if inadmissible."""
+        step = self.stages[i].u_bounds(max(x, 0.0))
+        if step is None:
+            return None
+        return step.u_max if side > 0 else step.u_min
+
+    def curve(self, start, x0, direction, stop):
+        """Integrate from gridpoint ``start`` at x0 in ``direction`` (+1 forward at max
+        acceleration, -1 backward at max deceleration) until ``stop(i, x)`` or the MVC.
+
+        Returns:
+            dict gridpoint -> x along the curve, and whether it ended on the MVC.
+        """
+        stepper = _Stepper(self, start, x0, direction)
+        while stepper.advance():
+            if stop(stepper.i, stepper.x):
+                break
+        return stepper.points, stepper.on_mvc
+
+
+class _Stepper:
+    """One integration curve advanced a Heun step at a time."""
+
+    def __init__(self, integrator, start, x0, direction):
+        self.integrator, self.direction = integrator, direction
+        self.i, self.x, self.points = start, x0, {start: x0}
+        self.on_mvc = False
+
+    def advance(self):
+        """One step; False at the end of the path or on the MVC (then ``on_mvc`` is True)."""
+        integrator, d = self.integrator, self.direction
+        if not 0 <= self.i + d <= len(integrator.s) - 1 or self.on_mvc:
+            return False
+        side = 1 if d > 0 else -1
+        h = integrator.s[self.i + d] - integrator.s[self.i]
+        u1 = integrator.bound(self.i, self.x, side)
+        predicted = None if u1 is None else self.x + 2.0 * h * u1
+        u2 = None if predicted is None or predicted < 0.0 else integrator.bound(self.i + d, predicted, side)
+        integrator.steps += u1 is not None
+        if u2 is None or self.x + h * (u1 + u2) < 0.0:
+            self.on_mvc = True
+            return False
+        self.i, self.x = self.i + d, self.x + h * (u1 + u2)
+        self.points[self.i] = self.x
+        return True
+
+
+def _meet(integrator, x_start, x_end, N):
+    """Forward from the start and backward from the end, a step each in turn, until they cross.
+
+    Returns:
+        (forward points, backward points, whether the forward curve ran into the MVC).
+    """
+    forward, backward = _Stepper(integrator, 0, x_start, +1), _Stepper(integrator, N, x_end, -1)
+    while forward.i < backward.i and (forward.advance() | (forward.i < backward.i and backward.advance())):
+        pass
+    if forward.on_mvc or backward.on_mvc:
+        while backward.advance():
+            pass
+        return forward, backward
+    m = forward.i
+    if forward.points[m] <= backward.points[m]:
+        while forward.advance() and forward.x < backward.points[forward.i]:
+            pass
+    else:
+        while backward.advance() and backward.x < forward.points[backward.i]:
+            pass
+    return forward, backward
+
+
+def _lowest(curves, N):
+    profile = np.full(N + 1, np.inf)
+    for points in curves:
+        for i, x in points.items():
+            profile[i] = min(profile[i], x)
+    return profile
+
+
+def _switch_point(integrator, after, N):
+    """First gridpoint after ``after`` where the MVC can be left both ways (None if none)."""
+    for j in range(after + 1, N):
+        x = integrator.mvc(j) * (1.0 - 1e-9)
+        if not np.isfinite(x):
+            continue
+        back = integrator.bound(j, x, -1)
+        ahead = integrator.bound(j, x, +1)
+        if back is None or ahead is None:
+            continue
+        h_back, h_ahead = integrator.s[j] - integrator.s[j - 1], integrator.s[j + 1] - integrator.s[j]
+        if integrator.bound(j - 1, x - 2.0 * h_back * back, -1) is not None and \
+                integrator.bound(j + 1, x + 2.0 * h_ahead * ahead, +1) is not None:
+            return j, x
+    return None
+
+
+def _crossings(profile_from, profile_to, s):
+    """s where the profile passes from an acceleration curve to a deceleration curve."""
+    switches = []
+    for i in range(len(s) - 1):
+        d0, d1 = profile_from[i] - profile_to[i], profile_from[i + 1] - profile_to[i + 1]
+        if np.isfinite(d0) and np.isfinite(d1) and d0 < 0.0 <= d1:
+            switches.append(s[i] + (s[i + 1] - s[i]) * (-d0) / (d1 - d0))
+    return switches
+
+
+def switching_integration(stages, gridpoints, x_start=0.0, x_end=0.0):
+    """The profile of the switching-point method, its switching points (s) and its step count."""
+    s = np.asarray(gridpoints, dtype=float)
+    N = s.size - 1
+    integrator = _Integrator(stages, s)
+    first, backward = _meet(integrator, x_start, x_end, N)
+    forwards, backwards = [first.points], [backward.points]
+    on_mvc, reached = first.on_mvc, first.i
+    while on_mvc and reached < N:
+        switch = _switch_point(integrator, reached, N)
+        if switch is None:
+            raise InfeasibleError(f"no switching point on the maximum-velocity curve after s = {s[reached]:.6g}",
+                                  float(s[reached]), None)
+        start, x0 = switch
+        current = _lowest(forwards, N)
+        decel, _ = integrator.curve(start, x0, -1, lambda i, x: x >= current[i])
+        backwards.append(decel)
+        below = lambda i, x: i in backward.points and x >= backward.points[i]
+        forward, on_mvc = integrator.curve(start, x0, +1, below)
+        forwards.append(forward)
+        reached = max(forward)
+    accelerating, braking = _lowest(forwards, N), _lowest(backwards, N)
+    x = np.minimum(accelerating, braking)
+    if not np.all(np.isfinite(x)):
+        i = int(np.argmax(~np.isfinite(x)))
+        raise InfeasibleError(f"the integration curves do not cover the path at s = {s[i]:.6g}",
+                              float(s[i]), None)
+    if x[0] < x_start * (1.0 - 1e-9) - 1e-12:
+        raise InfeasibleError(f"the start speed sdot^2 = {x_start:.6g} cannot brake to the end speed",
+                              float(s[0]), float(np.sqrt(x_start)))
+    u = np.diff(x) / (2.0 * np.diff(s))
+    profile = Profile(s, x, u, _alphas(stages, x, u), None)
+    return profile, np.array(_crossings(accelerating, braking, s)), integrator.steps
+
+
+def _alphas(stages, x, u):
+    """alpha per stage (N,) at (x_i, u_i) for split stages, else None."""
+    alphas = [stage.split_at(max(xi, 0.0), ui) for stage, xi, ui in zip(stages, x, u)]
+    return None if alphas[0] is None else np.array(alphas, dtype=float)

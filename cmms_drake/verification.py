@@ -1,0 +1,62 @@
+"""Independent checks of a :class:`~cmms_drake.trajectories.Plan` by Drake's inverse dynamics.
+
+Along the plan's own s(t), sampled ``resolution`` times per stage, the joint
+motion q(s(t)) gives v and vdot; ``CalcInverseDynamics`` of the two-arm plant
+with the free bar gives each arm's torque without the grasp and the wrench P
+the bar needs. The plan's wrench trajectory then gives the joint torques
+tau_i = ID_i + J_i^T F_i, checked against the limits, and sum_i F_i against P.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.multibody.tree import MultibodyForces
+
+
+class PlanCheck(NamedTuple):
+    """Result of :func:`check_plan`.
+
+    Attributes:
+        times: sample times, shape (M,), s.
+        torques: recomputed joint torques, shape (M, 6), N m.
+        torque_ratio: max over samples and joints of |tau| / limit (<= 1 within limits).
+        worst_joint: (arm, joint), counted from 1, where the ratio is largest.
+        wrench_error: max |sum_i F_i - P| over samples, relative to max |P|.
+    """
+
+    times: np.ndarray
+    torques: np.ndarray
+    torque_ratio: float
+    worst_joint: tuple
+    wrench_error: float
+
+
+def check_plan(plan, resolution=10):
+    """Recompute the plan's torques by inverse dynamics at ``resolution`` samples a stage."""
+    dynamics = plan.problem.dynamics
+    plant, context = dynamics.plant, dynamics.context
+    times = np.linspace(0.0, plan.traversal_time, resolution * (plan.gridpoints.size - 1) + 1)
+    s_traj = plan.s_trajectory
+    s = np.clip([s_traj.value(t)[0, 0] for t in times], 0.0, 1.0)
+    sdot = np.array([s_traj.EvalDerivative(t, 1)[0, 0] for t in times])
+    sddot = np.array([s_traj.EvalDerivative(t, 2)[0, 0] for t in times])
+    limits = plan.scenario.torque_limits_array.ravel()
+    forces = MultibodyForces(plant)
+    torques, errors, scale = [], [], 0.0
+    arm_v = [dynamics.model.arm_velocity_indices(i) for i in range(2)]
+    bar_v = np.arange(dynamics.model.bar.floating_velocities_start_in_v(),
+                      dynamics.model.bar.floating_velocities_start_in_v() + 6)
+    for k, c in enumerate(dynamics.evaluate_many(s)):
+        vdot = dynamics.set_motion(context, c, sdot[k], sddot[k])
+        plant.CalcForceElementsContribution(context, forces)
+        generalized = plant.CalcInverseDynamics(context, vdot, forces)
+        F = plan.wrenches.value(times[k]).reshape(2, 6)
+        torques.append(np.concatenate([generalized[arm_v[arm]] + c.J[arm].T @ F[arm] for arm in range(2)]))
+        P = generalized[bar_v]
+        errors.append(np.abs(F[0] + F[1] - P).max())
+        scale = max(scale, np.abs(P).max())
+    torques = np.array(torques)
+    ratios = np.abs(torques) / limits
+    worst = np.unravel_index(np.argmax(ratios), ratios.shape)[1]
+    return PlanCheck(times, torques, float(ratios.max()), (worst // 3 + 1, worst % 3 + 1),
+                     float(max(errors) / scale))
