@@ -202,11 +202,16 @@ class LppProblem:
         self.set_stage(coefficients, coefficients)
         self.set_x(x)
         self.set_next_x(-np.inf, np.inf)
-        status, high = self.extreme("u", +1)
-        if status != SolutionResult.kSolutionFound:
-            return None
-        _, low = self.extreme("u", -1)
-        u = float(np.clip(u, low.sddot, high.sddot))
+        wrenches = self._least_internal_at(u)
+        if wrenches is None:
+            status, high = self.extreme("u", +1)
+            if status != SolutionResult.kSolutionFound:
+                return None
+            _, low = self.extreme("u", -1)
+            wrenches = self._least_internal_at(float(np.clip(u, low.sddot, high.sddot)))
+        return wrenches
+
+    def _least_internal_at(self, u):
         self._u_box.evaluator().set_bounds([u], [u])
         cost = np.zeros(self._cost.variables().size)
         cost[2:] = 1.0

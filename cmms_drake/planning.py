@@ -44,7 +44,7 @@ def check_gridpoints(num_gridpoints=None, gridpoints=None):
     return grid
 
 
-def build_stages(problem, method, gridpoints, discretization="collocation", alpha=None):
+def build_stages(problem, method, gridpoints, discretization="interpolation", alpha=None):
     """One stage per gridpoint for ``method`` ("lpp", "old", "fixed"); see :mod:`cmms_drake.stages`."""
     coefficients = problem.dynamics.evaluate_many(gridpoints)
     deltas = np.append(np.diff(gridpoints), 0.0)
@@ -76,8 +76,11 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         options:
             alpha: load share of arm 1 in [0, 1] for "fixed".
             gridpoints: user-given gridpoints (strictly increasing, 0 to 1).
-            discretization: "collocation" (default) or "interpolation"
-                (reachability only; constraints also at each stage's end).
+            discretization: "interpolation" (default for reachability, as in
+                Drake's Toppra: the constraints hold at both ends of each
+                stage) or "collocation" (only at its start: faster, and the
+                torques may pass the limits by O(1/N) between gridpoints; the
+                switching integrator always works this way).
             sdot_start, sdot_end: path speed at s = 0 and s = 1 (default 0: rest), 1/s.
             path: an :class:`~cmms_drake.path.ObjectPath` (default: the scenario's line).
             problem: a :class:`~cmms_drake.bounds.CmmsProblem` to reuse.
@@ -97,7 +100,8 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         raise CmmsError(f"unknown method {method!r}; expected one of {METHODS}")
     if integrator not in INTEGRATORS:
         raise CmmsError(f"unknown integrator {integrator!r}; expected one of {INTEGRATORS}")
-    discretization = options.get("discretization", "collocation")
+    discretization = options.get(
+        "discretization", "interpolation" if integrator == "reachability" else "collocation")
     if discretization not in DISCRETIZATIONS:
         raise CmmsError(f"unknown discretization {discretization!r}; expected one of {DISCRETIZATIONS}")
     alpha = options.get("alpha")

@@ -55,7 +55,8 @@ def controllable_sets(stages, gridpoints, x_end):
         step = stages[i].x_range(K[i + 1])
         if step is None:
             raise _stage_infeasible(
-                stages, gridpoints, i, "no speed can reach the controllable set of the next gridpoint")
+                stages, gridpoints, i, "from no speed can the arms still brake (or hold the object) "
+                "within their limits to reach the end speed from here: the path cannot be traversed")
         K[i] = step
     return K
 

@@ -90,48 +90,32 @@ class Plan:
     def _sampled_dynamics(self):
         times, s, sdot, u, stage = self._samples
         coefficients = self.problem.dynamics.evaluate_many(s)
-        fraction = np.tile(np.linspace(0.0, 1.0, SAMPLES_PER_STAGE + 1), self.gridpoints.size - 1)
-        wrenches = np.array([self.wrench_split(c, sd, uu, k, f) for c, sd, uu, k, f in
-                             zip(coefficients, sdot, u, stage, fraction)])
+        wrenches = np.array([self._wrenches_at(c, sd, uu, k) for c, sd, uu, k in
+                             zip(coefficients, sdot, u, stage)])
         torques = np.array([c.arm_torques(sd, uu, w) for c, sd, uu, w in
                             zip(coefficients, sdot, u, wrenches)])
         q = np.array([c.q.ravel() for c in coefficients])
         v = np.array([c.dq.ravel() for c in coefficients]) * sdot[:, None]
         return times, q, v, torques.reshape(len(times), -1), wrenches.reshape(len(times), -1)
 
-    def wrench_split(self, coefficients, sdot, sddot, stage, fraction=0.0):
-        """End-effector wrenches (2, 6) of the plan at a point of ``stage``.
+    def _wrenches_at(self, coefficients, sdot, sddot, stage):
+        """End-effector wrenches (2, 6) of the plan at a sample of ``stage``.
 
         Split methods: F_1 = alpha P + eps_1, F_2 = (1 - alpha) P - eps_1 (eq. 29).
-        LPP: F_1 = P / 2 + W, F_2 = P / 2 - W, with the internal wrench W linear
-        in ``fraction`` (0 at the stage's start, 1 at its end) between the LP
-        solutions at both ends (the stage's sddot; least sum |F_1 - F_2|).
+        LPP: F_1 = P / 2 + W, F_2 = P / 2 - W, with W = (F_1 - F_2) / 2 of the LP
+        wrenches at the sample that have the least sum |F_1 - F_2|, so that the
+        bar is not squeezed harder than the limits require.
         """
         P = coefficients.required_wrench(sdot, sddot)
         if self.alpha is not None:
             eps = self.problem.internal_wrench
             alpha = self.alpha[stage]
             return np.array([alpha * P + eps, (1.0 - alpha) * P - eps])
-        start, end = self._internal_wrenches[stage]
-        W = (1.0 - fraction) * start + fraction * end
+        F = self.problem.lpp(regularized=True).least_internal_wrenches(coefficients, sdot ** 2, sddot)
+        if F is None:
+            raise CmmsError(f"the plan leaves the admissible set at s = {coefficients.s:.6g}")
+        W = 0.5 * (F[0] - F[1])
         return np.array([0.5 * P + W, 0.5 * P - W])
-
-    @functools.cached_property
-    def _internal_wrenches(self):
-        """W at the start and end of each stage (N, 2, 6): (F_1 - F_2) / 2 of the least-internal
-        LP wrenches at (s_i, x_i) and (s_{i+1}, x_{i+1}), both with the stage's sddot."""
-        program = self.problem.lpp(regularized=True)
-        coefficients = self.problem.dynamics.evaluate_many(self.gridpoints)
-        x, u = np.maximum(self._profile.x, 0.0), self._profile.u
-
-        def internal(c, xi, ui):
-            F = program.least_internal_wrenches(c, xi, ui)
-            if F is None:
-                raise CmmsError(f"the plan leaves the admissible set at s = {c.s:.6g}")
-            return 0.5 * (F[0] - F[1])
-
-        return np.array([[internal(coefficients[i], x[i], u[i]), internal(coefficients[i + 1], x[i + 1], u[i])]
-                         for i in range(u.size)])
 
     @functools.cached_property
     def positions(self):
