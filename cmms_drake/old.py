@@ -167,9 +167,11 @@ def candidate_alphas(rows, alpha_range=(0.0, 1.0)):
     if low == high:
         return np.array([float(low)])
     n0 = np.concatenate([rows.upper - rows.b0, rows.lower - rows.b0])
-    n1 = np.concatenate([-rows.b1, -rows.b1])
-    d0 = np.concatenate([rows.a0, rows.a0])
-    d1 = np.concatenate([rows.a1, rows.a1])
+    finite = np.isfinite(n0)  # an infinite limit draws no curve
+    n0 = n0[finite]
+    n1 = np.concatenate([-rows.b1, -rows.b1])[finite]
+    d0 = np.concatenate([rows.a0, rows.a0])[finite]
+    d1 = np.concatenate([rows.a1, rows.a1])[finite]
     i, j = np.triu_indices(n0.size, k=1)
     # (n0_i + n1_i a)(d0_j + d1_j a) = (n0_j + n1_j a)(d0_i + d1_i a): A a^2 + B a + C = 0.
     A = n1[i] * d1[j] - n1[j] * d1[i]

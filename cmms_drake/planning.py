@@ -12,7 +12,7 @@ import numpy as np
 from cmms_drake import old
 from cmms_drake.bounds import METHODS, CmmsProblem, _check_alpha
 from cmms_drake.dynamics import check_speed
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, InfeasibleError
 from cmms_drake.lpp import LppProblem
 from cmms_drake.reachability import reachability
 from cmms_drake.stages import LppStage, SplitStage
@@ -117,6 +117,16 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
     gridpoints = check_gridpoints(num_gridpoints, options.get("gridpoints"))
     started = time.perf_counter()
     problem = options.get("problem") or CmmsProblem(scenario, options.get("path"))
+    try:
+        profile, switching_points, steps = _profile(
+            problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end)
+    except InfeasibleError as error:
+        raise first_infeasible(problem, method, gridpoints, alpha) or error
+    compute_time = time.perf_counter() - started
+    return make_plan(problem, method, integrator, profile, switching_points, steps, compute_time)
+
+
+def _profile(problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end):
     if integrator == "reachability":
         stages = build_stages(problem, method, gridpoints, discretization, alpha)
         profile = reachability(stages, gridpoints, x_start, x_end)
@@ -128,8 +138,18 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
                             "discretization 'interpolation' is for reachability")
         stages = build_stages(problem, method, gridpoints, "collocation", alpha)
         profile, switching_points, steps = switching_integration(stages, gridpoints, x_start, x_end)
-    compute_time = time.perf_counter() - started
-    return make_plan(problem, method, integrator, profile, switching_points, steps, compute_time)
+    return profile, switching_points, steps
+
+
+def first_infeasible(problem, method, gridpoints, alpha=None):
+    """InfeasibleError at the first gridpoint whose admissible set is empty at every speed, or None."""
+    for s, stage in zip(gridpoints, build_stages(problem, method, gridpoints, "collocation", alpha)):
+        if stage.max_x() is None:
+            why = stage.reason() if hasattr(stage, "reason") else (
+                "no joint torques within the limits hold the object there for any load split")
+            return InfeasibleError(f"the path is infeasible at s = {s:.6g}: no admissible path "
+                                   f"acceleration at any speed ({why})", float(s), None)
+    return None
 
 
 def _switches(profile):

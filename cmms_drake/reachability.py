@@ -31,32 +31,21 @@ class Profile(NamedTuple):
     controllable: object
 
 
-def _stage_infeasible(stages, gridpoints, first, what):
-    """InfeasibleError at the first gridpoint (from ``first`` on) whose own admissible set is empty."""
-    for i in range(len(stages)):
-        if stages[i].max_x() is None:
-            reason = getattr(stages[i], "reason", lambda: "no joint torques within the limits hold "
-                             "the object there for any load split")()
-            return InfeasibleError(f"the path is infeasible at s = {gridpoints[i]:.6g}: "
-                                   f"no admissible path acceleration at any speed ({reason})",
-                                   float(gridpoints[i]), None)
-    s = float(gridpoints[first])
-    return InfeasibleError(f"{what} at s = {s:.6g}", s, None)
-
-
 def controllable_sets(stages, gridpoints, x_end):
     """Backward pass: K_i for i = N..0 (shape (N + 1, 2)); raises InfeasibleError."""
     N = len(gridpoints) - 1
     K = np.empty((N + 1, 2))
     if stages[N].u_bounds(x_end) is None:
-        raise _stage_infeasible(stages, gridpoints, N, f"the end speed sdot^2 = {x_end:.6g} is not admissible")
+        raise InfeasibleError(f"the end speed sdot^2 = {x_end:.6g} is not admissible at s = "
+                              f"{gridpoints[N]:.6g}", float(gridpoints[N]), float(np.sqrt(x_end)))
     K[N] = x_end
     for i in range(N - 1, -1, -1):
         step = stages[i].x_range(K[i + 1])
         if step is None:
-            raise _stage_infeasible(
-                stages, gridpoints, i, "from no speed can the arms still brake (or hold the object) "
-                "within their limits to reach the end speed from here: the path cannot be traversed")
+            raise InfeasibleError(
+                f"from no speed at s = {gridpoints[i]:.6g} can the arms still brake (or hold the "
+                "object) within their limits to reach the end speed: the path cannot be traversed",
+                float(gridpoints[i]), None)
         K[i] = step
     return K
 

@@ -23,3 +23,10 @@ def problem_52():
 @pytest.fixture(scope="session")
 def problem_53():
     return problem_for("5.3")
+
+
+@functools.lru_cache(maxsize=None)
+def plan_for(case, method, integrator="reachability", num_gridpoints=100, **options):
+    from cmms_drake.planning import plan
+    problem = problem_for(case)
+    return plan(problem.scenario, method, integrator, num_gridpoints, problem=problem, **options)

@@ -1,0 +1,82 @@
+"""The paper's Section 5 table beside ours (``paper_table``, ``format_table``).
+
+The paper's numbers (Moon and Ahmad, Sec. 5) come from its lost Figure 4
+scenario on a Gould NP1; ours come from the reconstructed reference scenario
+(REFERENCE.md Sec. 2), so traversal times differ while their relations hold.
+"""
+
+from typing import NamedTuple, Optional
+
+import numpy as np
+
+from cmms_drake.bounds import CmmsProblem
+from cmms_drake.planning import plan
+from cmms_drake.scenario import paper_scenario
+
+#: What the paper reports per case: (method, traversal time s, switching s, steps, computing time s).
+PAPER_RESULTS = {
+    "5.1": [("lpp", 0.339, 0.60, 108, 5.78), ("old", 0.339, 0.60, 79, 0.80)],
+    "5.2": [("lpp", 0.316, 0.63, None, 6.46)],
+    "5.3": [("old", 0.393, 0.65, None, 0.64)],
+}
+
+
+class TableRow(NamedTuple):
+    """One row of the table: a case, a method and integrator, the paper's values and ours."""
+
+    case: str
+    method: str
+    integrator: str
+    paper_time: Optional[float]
+    paper_switch: Optional[float]
+    paper_steps: Optional[int]
+    paper_compute: Optional[float]
+    traversal_time: float
+    switching_points: tuple
+    steps: int
+    compute_time: float
+
+
+#: Rows beyond the paper's: unbounded LPP (5.2 only bounds it) and the equal split.
+BASELINES = (("lpp", None), ("fixed", 0.5))
+
+
+def paper_table(num_gridpoints=100, cases=("5.1", "5.2", "5.3"), integrators=("reachability", "switching")):
+    """Plan every case of the paper with each method and integrator; a list of :class:`TableRow`.
+
+    Each case runs the paper's methods, OLD, unbounded LPP and the equal split (alpha = 0.5).
+    """
+    rows = []
+    for case in cases:
+        problem = CmmsProblem(paper_scenario(case))
+        reported = {method: values for method, *values in PAPER_RESULTS[case]}
+        methods = [("lpp", None), ("old", None), ("fixed", 0.5)]
+        if case == "5.2":
+            methods.append(("lpp-unbounded", None))
+        for method, alpha in methods:
+            target = problem
+            if method == "lpp-unbounded":
+                target = CmmsProblem(paper_scenario(case, internal_force_limits=None))
+            for integrator in integrators:
+                result = plan(target.scenario, method.split("-")[0], integrator, num_gridpoints,
+                              problem=target, **({} if alpha is None else {"alpha": alpha}))
+                paper = reported.get(method, (None,) * 4)
+                rows.append(TableRow(case, method if alpha is None else f"fixed a={alpha:g}", integrator,
+                                     *paper, result.traversal_time, tuple(float(v) for v in np.round(result.switching_points, 4)),
+                                     result.steps, result.compute_time))
+    return rows
+
+
+def format_table(rows):
+    """The rows as a fixed-width text table (times in ms)."""
+    header = (f"{'case':<5} {'method':<14} {'integrator':<13} {'paper ms':>8} {'ours ms':>8} "
+              f"{'paper sw':>8} {'ours sw':>14} {'p.steps':>7} {'steps':>5} {'p.cpu s':>7} {'cpu s':>7}")
+    lines = [header, "-" * len(header)]
+    fmt = lambda v, f: "-".rjust(int(f.split(".")[0].rstrip("df"))) if v is None else format(v, f)
+    for r in rows:
+        switches = ", ".join(f"{s:.3g}" for s in r.switching_points) or "-"
+        lines.append(
+            f"{r.case:<5} {r.method:<14} {r.integrator:<13} {fmt(r.paper_time and 1e3 * r.paper_time, '8.0f')} "
+            f"{1e3 * r.traversal_time:8.1f} {fmt(r.paper_switch, '8.2f')} {switches:>14} "
+            f"{fmt(r.paper_steps, '7d')} {r.steps:5d} {fmt(r.paper_compute, '7.2f')} {r.compute_time:7.3f}")
+    return "\n".join(lines)

@@ -1,0 +1,140 @@
+"""plan(): reachability against switching-point integration, plan checks, options and errors."""
+
+import numpy as np
+import pytest
+from pydrake.trajectories import PiecewisePolynomial
+
+from cmms_drake import CmmsError, InfeasibleError, paper_scenario
+from cmms_drake.planning import plan
+from cmms_drake.verification import check_plan
+from conftest import plan_for, problem_for
+
+CASES = ["5.1", "5.2", "5.3"]
+#: Recomputed torques may pass the limits by this much (relative): interpolation holds the
+#: constraints at both ends of each stage, so only the inside of a stage can pass them.
+INTERPOLATION_TOLERANCE = 1e-3
+#: Collocation (and the switching integrator) hold them at gridpoints only: O(1/N) between.
+COLLOCATION_TOLERANCE = 0.02
+
+
+@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("method", ["lpp", "old"])
+def test_switching_agrees_with_reachability(case, method):
+    reach = plan_for(case, method, "reachability", 201)
+    switch = plan_for(case, method, "switching", 201)
+    assert switch.traversal_time == pytest.approx(reach.traversal_time, rel=5e-3)
+    assert len(switch.switching_points) == 1
+    assert switch.switching_points[0] == pytest.approx(reach.switching_points[0], abs=0.02)
+    assert switch.steps > 200  # forward and backward steps meet once, plus a few to cross
+
+
+@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("method, options", [("lpp", {}), ("old", {}), ("fixed", {"alpha": 0.5})])
+def test_plans_hold_their_limits_by_inverse_dynamics(case, method, options):
+    plan_ = plan_for(case, method, **options)
+    check = check_plan(plan_)
+    assert check.torque_ratio <= 1 + INTERPOLATION_TOLERANCE, check.worst_joint
+    assert check.wrench_error < 1e-9
+    switched = check_plan(plan_for(case, method, "switching", **options))
+    assert switched.torque_ratio <= 1 + COLLOCATION_TOLERANCE
+    # The plan uses the torques it may: some joint works at its limit.
+    assert check.torque_ratio > 0.99
+
+
+def test_internal_force_limits_hold_along_the_lpp_plan():
+    plan_ = plan_for("5.2", "lpp")
+    problem = plan_.problem
+    normal, moment = plan_.scenario.internal_force_limits
+    for t in np.linspace(0, plan_.traversal_time, 57):
+        s = float(np.clip(plan_.s_trajectory.value(t)[0, 0], 0, 1))
+        frame = problem.dynamics.evaluate(s).path_frame
+        F = plan_.wrenches.value(t).reshape(2, 6)
+        for arm in range(2):
+            resolved = frame @ F[arm]
+            assert abs(resolved[1]) <= normal * (1 + 1e-6) and abs(resolved[5]) <= moment * (1 + 1e-6)
+
+
+def test_plan_fields_and_trajectories():
+    plan_ = plan_for("5.1", "old")
+    N = plan_.gridpoints.size
+    assert N == 100 and plan_.sdot.shape == (N,) and plan_.sddot.shape == (N - 1,)
+    assert plan_.alpha.shape == (N - 1,) and np.all((plan_.alpha >= 0) & (plan_.alpha <= 1))
+    assert plan_.sdot[0] == 0 and plan_.sdot[-1] == 0
+    assert plan_.compute_time > 0 and plan_.steps == N - 1
+    T = plan_.traversal_time
+    for trajectory, rows in ((plan_.s_trajectory, 1), (plan_.positions, 6), (plan_.velocities, 6),
+                             (plan_.torques, 6), (plan_.wrenches, 12)):
+        assert isinstance(trajectory, PiecewisePolynomial)
+        assert trajectory.rows() == rows
+        assert trajectory.start_time() == 0 and trajectory.end_time() == pytest.approx(T)
+    assert plan_.s_trajectory.value(T)[0, 0] == pytest.approx(1.0)
+    # Positions follow the joint path of s(t); velocities are q'(s) sdot.
+    joint_path = plan_.problem.dynamics.joint_path
+    for t in np.linspace(0, T, 9):
+        s = plan_.s_trajectory.value(t)[0, 0]
+        sdot = plan_.s_trajectory.EvalDerivative(t, 1)[0, 0]
+        point = joint_path.evaluate(np.clip(s, 0, 1))
+        np.testing.assert_allclose(plan_.positions.value(t).ravel(), point.q.ravel(), atol=1e-6)
+        np.testing.assert_allclose(plan_.velocities.value(t).ravel(), point.dq.ravel() * sdot, atol=1e-3)
+
+
+def test_user_gridpoints_and_end_speeds():
+    problem = problem_for("5.1")
+    grid = np.concatenate([np.linspace(0, 0.5, 30), np.linspace(0.52, 1, 40)])
+    plan_ = plan(problem.scenario, "old", gridpoints=grid, sdot_start=1.0, sdot_end=0.5, problem=problem)
+    np.testing.assert_array_equal(plan_.gridpoints, grid)
+    assert plan_.sdot[0] == pytest.approx(1.0) and plan_.sdot[-1] == pytest.approx(0.5)
+    assert check_plan(plan_).torque_ratio <= 1 + INTERPOLATION_TOLERANCE
+    faster = plan(problem.scenario, "old", gridpoints=grid, problem=problem)
+    assert plan_.traversal_time < faster.traversal_time
+
+
+def test_too_fast_start_is_infeasible():
+    problem = problem_for("5.1")
+    with pytest.raises(InfeasibleError, match=r"start speed .* at s = 0 is outside the controllable set"):
+        plan(problem.scenario, "lpp", num_gridpoints=30, sdot_start=50.0, problem=problem)
+
+
+def test_weak_arms_are_infeasible_at_the_first_such_s():
+    # With joint 1 of both arms at 45 Nm, OLD (no internal forces) cannot hold the bar at rest
+    # beyond some s; LPP can, by letting the arms push against each other.
+    limits = ((45.0, 80.0, 50.0), (45.0, 80.0, 50.0))
+    problem = problem_for("5.1", torque_limits=limits)
+    grid = np.linspace(0, 1, 41)
+    with pytest.raises(InfeasibleError, match=r"the path is infeasible at s = 0\.\d+") as info:
+        plan(problem.scenario, "old", gridpoints=grid, problem=problem)
+    held = []
+    for s in grid:
+        try:
+            problem.acceleration_bounds(s, 0.0, "old")
+            held.append(True)
+        except InfeasibleError:
+            held.append(False)
+    first = grid[held.index(False)]
+    assert 0.1 < first < 0.9 and all(held[:held.index(False)])
+    assert info.value.s == pytest.approx(first)
+    lpp = plan(problem.scenario, "lpp", num_gridpoints=41, problem=problem)
+    assert check_plan(lpp).torque_ratio <= 1 + INTERPOLATION_TOLERANCE
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"method": "simplex"}, "unknown method"),
+    ({"integrator": "euler"}, "unknown integrator"),
+    ({"num_gridpoints": 1}, "num_gridpoints must be an integer >= 2"),
+    ({"num_gridpoints": 10.5}, "num_gridpoints must be an integer"),
+    ({"gridpoints": [0, 0.5, 0.4, 1]}, r"increase strictly: s = 0.5 is followed by 0.4"),
+    ({"gridpoints": [0.1, 1]}, "run from s = 0 to s = 1"),
+    ({"gridpoints": [0, float("nan"), 1]}, "finite"),
+    ({"method": "fixed"}, "needs alpha"),
+    ({"method": "old", "alpha": 0.3}, "chooses alpha itself"),
+    ({"integrator": "switching", "discretization": "interpolation"}, "for reachability"),
+    ({"discretization": "zoh"}, "unknown discretization"),
+    ({"sdot_start": -1.0}, "sdot must be finite and >= 0"),
+    ({"speed": 1.0}, "unknown plan option"),
+    ({"num_gridpoints": 2}, "use at least 3 gridpoints"),
+])
+def test_bad_plan_input(kwargs, message):
+    scenario = problem_for("5.1").scenario
+    arguments = {"method": "old", **kwargs}
+    with pytest.raises(CmmsError, match=message):
+        plan(scenario, problem=problem_for("5.1"), **arguments)
