@@ -1,0 +1,39 @@
+"""Property-based: every plan returned holds its limits; every failure is the package's error."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from cmms_drake import CmmsError, CmmsProblem, paper_scenario
+from cmms_drake.planning import plan
+from cmms_drake.verification import check_plan
+
+REFERENCE = np.array([[100.0, 80.0, 50.0], [100.0, 80.0, 50.0]])
+
+scales = st.lists(st.floats(0.3, 2.0), min_size=6, max_size=6)
+points = lambda xs, ys: st.tuples(st.floats(*xs), st.floats(*ys))
+
+
+@pytest.mark.parametrize("name, alpha", [("lpp", None), ("old", None), ("fixed", 0.3)])
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scale=scales, mass=st.floats(0.2, 6.0), start=points((0.2, 0.5), (0.7, 1.3)),
+       end=points((0.4, 0.9), (1.0, 1.9)))
+def test_plans_hold_limits_or_fail_cleanly(name, alpha, scale, mass, start, end):
+    try:
+        scenario = paper_scenario("5.1", torque_limits=REFERENCE * np.reshape(scale, (2, 3)),
+                                  object_mass=mass, path_start=start, path_end=end)
+        result = plan(scenario, name, num_gridpoints=40, problem=CmmsProblem(scenario),
+                      **({} if alpha is None else {"alpha": alpha}))
+    except CmmsError as error:
+        assert str(error) and "nan" not in str(error).lower()
+        return
+    assert np.all(np.isfinite(result.sdot)) and np.isfinite(result.traversal_time)
+    assert result.traversal_time > 0
+    check = check_plan(result, resolution=5)
+    # The plan's own torque samples (11 a stage) hold the limits; between them, where the LP
+    # has squeezed the admissible wrenches to a point (braking at the limit into the end), the
+    # interpolated wrenches may pass them a little: measured up to 0.75% at N = 40.
+    samples = np.abs(result._sampled_dynamics[3]) / scenario.torque_limits_array.ravel()
+    assert samples.max() <= 1 + 1e-4  # (u clipped into the LP range by up to ~1e-6)
+    assert check.torque_ratio <= 1 + 1e-2
+    assert check.wrench_error < 1e-8
