@@ -1,0 +1,60 @@
+"""Planning time of cmms_drake against Drake's Toppra, measured in one process.
+
+    python benchmarks/planning_benchmark.py [--repeats 5] [--sizes 50 100 200 400]
+
+Prints the median wall time of each planner (the plant and the joint path are
+built once beforehand, for ours and for Drake's alike) and its ratio to Drake's
+Toppra on the alpha = 0 problem (the bar welded to arm 2) at the same
+gridpoints. Machines are shared and noisy: read the ratios, not the times.
+"""
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from cmms_drake import CmmsProblem, paper_scenario
+from cmms_drake.drake_toppra import DrakeToppraBaseline
+from cmms_drake.planning import plan
+
+PLANNERS = [
+    ("lpp", "reachability", {}), ("lpp", "switching", {}),
+    ("old", "reachability", {}), ("old", "switching", {}),
+    ("fixed", "reachability", {"alpha": 0.0}),
+]
+
+
+def median_time(run, repeats):
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - started)
+    return statistics.median(times)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--sizes", type=int, nargs="+", default=[50, 100, 200, 400])
+    parser.add_argument("--case", default="5.1")
+    args = parser.parse_args()
+    problem = CmmsProblem(paper_scenario(args.case))
+    drake = DrakeToppraBaseline(problem.scenario, 0, problem)
+    print(f"case {args.case}, median of {args.repeats} runs; ratio = time / Drake Toppra (alpha = 0)")
+    print(f"{'N':>5} {'planner':<22} {'median ms':>10} {'ratio':>7} {'ms per stage':>13}")
+    for N in args.sizes:
+        grid = np.linspace(0.0, 1.0, N)
+        reference = median_time(lambda: drake.solve(grid), args.repeats)
+        print(f"{N:5d} {'drake toppra':<22} {1e3 * reference:10.2f} {1.0:7.2f} {1e3 * reference / (N - 1):13.3f}")
+        for method, integrator, options in PLANNERS:
+            elapsed = median_time(lambda: plan(problem.scenario, method, integrator, gridpoints=grid,
+                                               problem=problem, **options), args.repeats)
+            name = f"{method} {integrator}"
+            print(f"{N:5d} {name:<22} {1e3 * elapsed:10.2f} {elapsed / reference:7.2f} "
+                  f"{1e3 * elapsed / (N - 1):13.3f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,197 @@
+"""Simulating a plan on the closed-chain plant, with a Meshcat recording.
+
+``build_simulation`` makes the diagram: a discrete ``MultibodyPlant`` (SAP)
+with both arms and the bar as a free body held at both grasps by weld
+constraints (compliant: expect micrometres of drift, not exact closure), the
+:class:`~cmms_drake.systems.CmmsPlanner`, joint PD on the planned state
+(``PidController``), the feedforward torques added, saturated at the torque
+limits, into the plant's actuation input, and a Meshcat visualizer.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.controllers import PidController
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Adder, Saturation, VectorLogSink
+
+from cmms_drake.errors import CmmsError
+from cmms_drake.model import add_cmms_model, plane_to_world, tip_to_bar
+from cmms_drake.systems import CmmsPlanner
+
+#: Default joint PD gains (per joint): stiffness N m/rad and damping N m s/rad.
+DEFAULT_KP = 400.0
+DEFAULT_KD = 40.0
+DEFAULT_TIME_STEP = 1e-3
+#: Rest held after the plan ends, s.
+DEFAULT_HOLD = 0.2
+
+
+class Simulation(NamedTuple):
+    """Handles into the diagram of :func:`build_simulation`."""
+
+    diagram: object
+    plant: object
+    model: object
+    planner: CmmsPlanner
+    visualizer: object
+    state_log: VectorLogSink
+    torque_log: VectorLogSink
+
+
+class SimulationResult(NamedTuple):
+    """What :func:`simulate` measured.
+
+    Attributes:
+        times: sample times, shape (M,), s.
+        object_positions: the bar's simulated centre of mass, shape (M, 3), world, m.
+        planned_object_positions: the plan's, shape (M, 3), m.
+        torques: joint torques applied (after saturation), shape (M, 6), N m.
+        max_tracking_error: max distance between the two positions, m.
+        final_error: distance at the last sample (the end of the hold), m.
+        html_path: where the Meshcat recording was written, or None.
+    """
+
+    times: np.ndarray
+    object_positions: np.ndarray
+    planned_object_positions: np.ndarray
+    torques: np.ndarray
+    max_tracking_error: float
+    final_error: float
+    html_path: object
+
+
+def _arm_state_projection(plant, model):
+    """Rows picking both arms' q then v (actuation order) from the plant's state, shape (12, nx)."""
+    nq = plant.num_positions()
+    joints = [plant.get_joint_actuator(i).joint() for i in plant.GetJointActuatorIndices()]
+    rows = [j.position_start() for j in joints] + [nq + j.velocity_start() for j in joints]
+    projection = np.zeros((len(rows), plant.num_multibody_states()))
+    projection[np.arange(len(rows)), rows] = 1.0
+    return projection
+
+
+def build_simulation(scenario, plan, time_step=DEFAULT_TIME_STEP, pd=True, kp=DEFAULT_KP, kd=DEFAULT_KD,
+                     meshcat=None):
+    """The simulation diagram of ``plan`` (see the module docstring); returns a :class:`Simulation`.
+
+    Args:
+        scenario: the plan's :class:`~cmms_drake.scenario.Scenario`.
+        plan: a :class:`~cmms_drake.trajectories.Plan`.
+        time_step: the discrete plant's period, s.
+        pd: joint PD on the planned state (True) or pure feedforward (False).
+        kp, kd: PD gains per joint (N m/rad, N m s/rad).
+        meshcat: a ``Meshcat`` to visualize in, or None for no visualizer.
+    """
+    if time_step <= 0 or not np.isfinite(time_step):
+        raise CmmsError(f"time_step must be a positive number of seconds, got {time_step!r}")
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
+    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
+    model = add_cmms_model(plant, scenario)
+    for arm, tip in enumerate(model.tips):
+        X_LinkBar = tip.GetFixedPoseInBodyFrame() @ tip_to_bar(scenario, arm)
+        plant.AddWeldConstraint(tip.body(), X_LinkBar, model.bar, RigidTransform())
+    plant.Finalize()
+    planner = builder.AddNamedSystem("planner", CmmsPlanner(scenario, plan=plan))
+    limits = scenario.torque_limits_array.ravel()
+    saturation = builder.AddNamedSystem("saturation", Saturation(-limits, limits))
+    if pd:
+        gains = np.full(6, 1.0)
+        pid = builder.AddNamedSystem("joint_pd", PidController(
+            _arm_state_projection(plant, model), kp * gains, 0 * gains, kd * gains))
+        adder = builder.AddNamedSystem("feedforward_plus_pd", Adder(2, 6))
+        builder.Connect(plant.get_state_output_port(), pid.get_input_port_estimated_state())
+        builder.Connect(planner.GetOutputPort("desired_state"), pid.get_input_port_desired_state())
+        builder.Connect(pid.get_output_port_control(), adder.get_input_port(0))
+        builder.Connect(planner.GetOutputPort("feedforward_torque"), adder.get_input_port(1))
+        builder.Connect(adder.get_output_port(), saturation.get_input_port())
+    else:
+        builder.Connect(planner.GetOutputPort("feedforward_torque"), saturation.get_input_port())
+    builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port())
+    state_log = builder.AddNamedSystem("state_log", VectorLogSink(plant.num_multibody_states()))
+    builder.Connect(plant.get_state_output_port(), state_log.get_input_port())
+    torque_log = builder.AddNamedSystem("torque_log", VectorLogSink(6))
+    builder.Connect(saturation.get_output_port(), torque_log.get_input_port())
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+    return Simulation(builder.Build(), plant, model, planner, visualizer, state_log, torque_log)
+
+
+_MESHCAT = None
+
+
+def shared_meshcat():
+    """One ``Meshcat`` server per process (each opens a port), emptied for reuse."""
+    global _MESHCAT
+    if _MESHCAT is None:
+        _MESHCAT = Meshcat()
+    _MESHCAT.Delete()
+    _MESHCAT.DeleteRecording()
+    return _MESHCAT
+
+
+def simulate(plan, html_path=None, hold=DEFAULT_HOLD, meshcat=None, **options):
+    """Simulate ``plan`` to its traversal time plus ``hold`` seconds at rest.
+
+    Args:
+        plan: a :class:`~cmms_drake.trajectories.Plan`.
+        html_path: if given, the Meshcat recording is saved there (``Meshcat.StaticHtml``).
+        hold: seconds simulated after the plan ends.
+        meshcat: a ``Meshcat`` to use (default: a shared one when recording).
+        options: ``time_step``, ``pd``, ``kp``, ``kd`` of :func:`build_simulation`.
+
+    Returns:
+        :class:`SimulationResult`.
+    """
+    if not hold >= 0:
+        raise CmmsError(f"hold must be >= 0 s, got {hold!r}")
+    if meshcat is None and html_path is not None:
+        meshcat = shared_meshcat()
+    sim = build_simulation(plan.scenario, plan, meshcat=meshcat, **options)
+    simulator = Simulator(sim.diagram)
+    context = simulator.get_mutable_context()
+    _set_initial_state(sim, plan, sim.plant.GetMyMutableContextFromRoot(context))
+    if sim.visualizer is not None:
+        sim.visualizer.StartRecording()
+    simulator.Initialize()
+    simulator.AdvanceTo(plan.traversal_time + hold)
+    if sim.visualizer is not None:
+        sim.visualizer.StopRecording()
+        sim.visualizer.PublishRecording()
+        if html_path is not None:
+            with open(html_path, "w") as stream:
+                stream.write(meshcat.StaticHtml())
+    return _result(sim, plan, context, html_path)
+
+
+def _set_initial_state(sim, plan, plant_context):
+    c = plan.problem.dynamics.evaluate(0.0)
+    for arm, instance in enumerate(sim.model.arms):
+        sim.plant.SetPositions(plant_context, instance, c.q[arm])
+        sim.plant.SetVelocities(plant_context, instance, c.dq[arm] * plan.sdot[0])
+    point = plan.problem.dynamics.path.evaluate(0.0)
+    sim.plant.SetFloatingBaseBodyPoseInWorldFrame(plant_context, sim.model.bar,
+                                                  plane_to_world(point.p, point.theta))
+
+
+def _result(sim, plan, context, html_path):
+    states = sim.state_log.FindLog(context)
+    torques = sim.torque_log.FindLog(context)
+    times = states.sample_times()
+    bar_q = sim.model.bar.floating_positions_start()
+    simulated = states.data()[bar_q + 4:bar_q + 7].T  # free body q = [quaternion, position]
+    path = plan.problem.dynamics.path
+    planned = []
+    for t in times:
+        s = float(np.clip(plan.s_trajectory.value(min(t, plan.traversal_time))[0, 0], 0.0, 1.0))
+        planned.append(plane_to_world(path.evaluate(s).p).translation())
+    planned = np.array(planned)
+    errors = np.linalg.norm(simulated - planned, axis=1)
+    return SimulationResult(times, simulated, planned, torques.data().T, float(errors.max()),
+                            float(errors[-1]), html_path)

@@ -1,0 +1,142 @@
+"""Drake systems: the planner as a ``LeafSystem`` that others compose into diagrams.
+
+:class:`CmmsPlanner` plans once (at construction, or at initialization from
+its optional ``object_path`` input) and plays the plan back over time on named
+output ports.
+"""
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import EventStatus, LeafSystem
+
+from cmms_drake.bounds import CmmsProblem
+from cmms_drake.model import plane_to_world
+from cmms_drake.planning import plan as make_plan
+
+NUM_JOINTS = 6
+
+
+class HeldPlan:
+    """A :class:`~cmms_drake.trajectories.Plan` with what holds the object after it ends.
+
+    ``hold_torque`` (6,) holds the bar at rest at s = 1 with the plan's last
+    load split (LPP: the least-internal wrenches).
+    """
+
+    def __init__(self, plan):
+        self.plan = plan
+        problem, c = plan.problem, plan.problem.dynamics.evaluate(1.0)
+        if plan.alpha is not None:
+            wrenches = plan._wrenches_at(c, 0.0, 0.0, plan.alpha.size - 1)
+        else:
+            wrenches = problem.lpp(regularized=True).least_internal_wrenches(c, 0.0, 0.0)
+        self.hold_torque = c.arm_torques(0.0, 0.0, wrenches).ravel()
+        self.final_q = c.q.ravel()
+
+    def __deepcopy__(self, memo):
+        # Drake copies abstract state values; a plan is never mutated, so copies share it.
+        return self
+
+    def clip(self, t):
+        return min(max(t, 0.0), self.plan.traversal_time)
+
+    def after(self, t):
+        return t >= self.plan.traversal_time
+
+
+class CmmsPlanner(LeafSystem):
+    """Plans a scenario's time-optimal traversal and outputs it over time.
+
+    Output ports:
+        desired_state (12): q then v of both arms' joints (arm 1 joints 1-3,
+            then arm 2), rad and rad/s; the actuation order of the plant.
+        feedforward_torque (6): the planned joint torques, N m (after the plan
+            ends: the torques that hold the bar at rest).
+        load_share (1): alpha, the share of the required wrench arm 1 carries
+            (LPP: the share of its force along the required force).
+        path_state (2): s and sdot (1/s).
+        desired_object_pose (abstract RigidTransform): the bar's pose in the world.
+
+    Input port (optional):
+        object_path (abstract ObjectPath): if connected, the planner plans
+            along it at initialization instead of the scenario's line.
+
+    Args:
+        scenario: a :class:`~cmms_drake.scenario.Scenario`.
+        method, integrator, num_gridpoints, options: as for :func:`cmms_drake.planning.plan`.
+        plan: a ready :class:`~cmms_drake.trajectories.Plan` to play instead of planning.
+    """
+
+    def __init__(self, scenario, method="lpp", integrator="reachability", num_gridpoints=100,
+                 plan=None, **options):
+        super().__init__()
+        self._scenario = scenario
+        self._planning = dict(method=method, integrator=integrator, num_gridpoints=num_gridpoints, **options)
+        held = HeldPlan(plan if plan is not None else make_plan(scenario, **self._planning))
+        self._plan_index = self.DeclareAbstractState(AbstractValue.Make(held))
+        self._path_port = self.DeclareAbstractInputPort("object_path", AbstractValue.Make(object()))
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._replan)
+        self.DeclareVectorOutputPort("desired_state", 2 * NUM_JOINTS, self._calc_desired_state)
+        self.DeclareVectorOutputPort("feedforward_torque", NUM_JOINTS, self._calc_feedforward)
+        self.DeclareVectorOutputPort("load_share", 1, self._calc_load_share)
+        self.DeclareVectorOutputPort("path_state", 2, self._calc_path_state)
+        self.DeclareAbstractOutputPort("desired_object_pose", lambda: AbstractValue.Make(RigidTransform()),
+                                       self._calc_object_pose)
+
+    def get_plan(self, context=None):
+        """The :class:`~cmms_drake.trajectories.Plan` played (in ``context``, or the default one)."""
+        if context is None:
+            return self.CreateDefaultContext().get_abstract_state(self._plan_index).get_value().plan
+        return self._held(context).plan
+
+    def _held(self, context):
+        return context.get_abstract_state(self._plan_index).get_value()
+
+    def _replan(self, context, state):
+        if not self._path_port.HasValue(context):
+            return EventStatus.DidNothing()
+        path = self._path_port.Eval(context)
+        problem = CmmsProblem(self._scenario, path)
+        plan = make_plan(self._scenario, problem=problem, **self._planning)
+        state.get_mutable_abstract_state(self._plan_index).set_value(HeldPlan(plan))
+        return EventStatus.Succeeded()
+
+    def _calc_desired_state(self, context, output):
+        held = self._held(context)
+        t = held.clip(context.get_time())
+        if held.after(context.get_time()):
+            output.SetFromVector(np.concatenate([held.final_q, np.zeros(NUM_JOINTS)]))
+            return
+        output.SetFromVector(np.concatenate([held.plan.positions.value(t).ravel(),
+                                             held.plan.velocities.value(t).ravel()]))
+
+    def _calc_feedforward(self, context, output):
+        held = self._held(context)
+        if held.after(context.get_time()):
+            output.SetFromVector(held.hold_torque)
+        else:
+            output.SetFromVector(held.plan.torques.value(context.get_time()).ravel())
+
+    def _calc_load_share(self, context, output):
+        held = self._held(context)
+        t = held.clip(context.get_time())
+        alpha = held.plan.alpha_at(t)
+        if alpha is None:
+            F = held.plan.wrenches.value(t).reshape(2, 6)[:, 3:]
+            total = F.sum(axis=0)
+            alpha = float(F[0] @ total / (total @ total)) if total @ total > 0 else 0.5
+        output.SetFromVector([alpha])
+
+    def _calc_path_state(self, context, output):
+        held = self._held(context)
+        t = held.clip(context.get_time())
+        s_trajectory = held.plan.s_trajectory
+        output.SetFromVector([s_trajectory.value(t)[0, 0], s_trajectory.EvalDerivative(t, 1)[0, 0]])
+
+    def _calc_object_pose(self, context, output):
+        held = self._held(context)
+        t = held.clip(context.get_time())
+        s = float(np.clip(held.plan.s_trajectory.value(t)[0, 0], 0.0, 1.0))
+        point = held.plan.problem.dynamics.path.evaluate(s)
+        output.set_value(plane_to_world(point.p, point.theta))
