@@ -41,19 +41,24 @@ class TableRow(NamedTuple):
 BASELINES = (("lpp", None), ("fixed", 0.5))
 
 
-def paper_table(num_gridpoints=100, cases=("5.1", "5.2", "5.3"), integrators=("reachability", "switching")):
+def table_methods(case):
+    """(method, alpha) rows of a case: LPP, OLD, the equal split, and unbounded LPP for 5.2."""
+    methods = [("lpp", None), ("old", None), ("fixed", 0.5)]
+    return methods + [("lpp-unbounded", None)] if case == "5.2" else methods
+
+
+def paper_table(num_gridpoints=100, cases=("5.1", "5.2", "5.3"), integrators=("reachability", "switching"),
+                methods=None):
     """Plan every case of the paper with each method and integrator; a list of :class:`TableRow`.
 
-    Each case runs the paper's methods, OLD, unbounded LPP and the equal split (alpha = 0.5).
+    Each case runs LPP, OLD, the equal split (alpha = 0.5) and, for 5.2, unbounded LPP;
+    ``methods`` (a list of (method, alpha)) replaces that list.
     """
     rows = []
     for case in cases:
         problem = CmmsProblem(paper_scenario(case))
         reported = {method: values for method, *values in PAPER_RESULTS[case]}
-        methods = [("lpp", None), ("old", None), ("fixed", 0.5)]
-        if case == "5.2":
-            methods.append(("lpp-unbounded", None))
-        for method, alpha in methods:
+        for method, alpha in methods or table_methods(case):
             target = problem
             if method == "lpp-unbounded":
                 target = CmmsProblem(paper_scenario(case, internal_force_limits=None))

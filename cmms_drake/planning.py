@@ -157,3 +157,15 @@ def _switches(profile):
     u = profile.u
     turns = np.flatnonzero((u[:-1] > 0) & (u[1:] < 0)) + 1
     return profile.gridpoints[turns]
+
+
+def maximum_velocity_curve(plan, gridpoints=None):
+    """The MVC of ``plan``'s method: the largest admissible sdot at each gridpoint, shape (m,), 1/s.
+
+    Computed point-wise (collocation) on ``gridpoints`` (default: the plan's); where no speed is
+    admissible the value is 0, and it is capped at sqrt(MAX_X).
+    """
+    grid = plan.gridpoints if gridpoints is None else check_gridpoints(gridpoints=gridpoints)
+    alpha = None if plan.method != "fixed" else float(plan.alpha[0])
+    stages = build_stages(plan.problem, plan.method, grid, "collocation", alpha)
+    return np.sqrt([max(stage.max_x() or 0.0, 0.0) for stage in stages])

@@ -113,9 +113,11 @@ def build_simulation(scenario, plan, time_step=DEFAULT_TIME_STEP, pd=True, kp=DE
     else:
         builder.Connect(planner.GetOutputPort("feedforward_torque"), saturation.get_input_port())
     builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port())
-    state_log = builder.AddNamedSystem("state_log", VectorLogSink(plant.num_multibody_states()))
+    # Logged at the plant's period, so that other events (a visualizer's) add no samples
+    # between its updates, where its state is held while the plan moves on.
+    state_log = builder.AddNamedSystem("state_log", VectorLogSink(plant.num_multibody_states(), time_step))
     builder.Connect(plant.get_state_output_port(), state_log.get_input_port())
-    torque_log = builder.AddNamedSystem("torque_log", VectorLogSink(6))
+    torque_log = builder.AddNamedSystem("torque_log", VectorLogSink(6, time_step))
     builder.Connect(saturation.get_output_port(), torque_log.get_input_port())
     visualizer = None
     if meshcat is not None:

@@ -54,7 +54,8 @@ class CmmsPlanner(LeafSystem):
         feedforward_torque (6): the planned joint torques, N m (after the plan
             ends: the torques that hold the bar at rest).
         load_share (1): alpha, the share of the required wrench arm 1 carries
-            (LPP: the share of its force along the required force).
+            (LPP: F_1 . f / |f|^2 with f the required force, the share of it arm 1's
+            force carries; outside [0, 1] where the arms push against each other).
         path_state (2): s and sdot (1/s).
         desired_object_pose (abstract RigidTransform): the bar's pose in the world.
 

@@ -1,0 +1,128 @@
+"""The paper's figures for any plan (matplotlib; each function returns its ``Figure``).
+
+Figures 5a, 6a, 7a: :func:`phase_plane`; 5b, 7b: :func:`load_distribution`;
+5c, 6c, 7c: :func:`joint_torques`; 6b: :func:`end_effector_forces`;
+Figure 3: :func:`alpha_curves`. They draw on ``matplotlib.figure.Figure``
+directly, so they work with any backend (Agg included) and never open a window.
+"""
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from cmms_drake.old import acceleration_curves, limit_curves, load_split_rows
+from cmms_drake.planning import maximum_velocity_curve
+
+_JOINTS = [f"arm {arm} joint {joint}" for arm in (1, 2) for joint in (1, 2, 3)]
+
+
+def _label(plan):
+    return f"{plan.method.upper()} ({plan.integrator}), {1e3 * plan.traversal_time:.1f} ms"
+
+
+def phase_plane(plans, mvc=True):
+    """sdot over s for one plan or several overlaid, with the MVC and the switching points."""
+    plans = plans if isinstance(plans, (list, tuple)) else [plans]
+    figure = Figure(figsize=(6.4, 4.2))
+    ax = figure.add_subplot()
+    for plan in plans:
+        line, = ax.plot(plan.gridpoints, plan.sdot, label=_label(plan))
+        if mvc:
+            ax.plot(plan.gridpoints, maximum_velocity_curve(plan), "--", color=line.get_color(), lw=0.8,
+                    label=f"{plan.method.upper()} maximum-velocity curve")
+        for s in plan.switching_points:
+            ax.plot(s, np.interp(s, plan.gridpoints, plan.sdot), "o", color=line.get_color())
+    ax.set(xlabel="s", ylabel="sdot (1/s)", title=f"Phase plane, case {plans[0].scenario.case}", xlim=(0, 1))
+    top = max(plan.sdot.max() for plan in plans)
+    ax.set_ylim(0, 1.6 * top)
+    ax.legend(fontsize=8)
+    return figure
+
+
+def load_distribution(plan):
+    """alpha(s): arm 1's share of the required wrench along the path (Figures 5b, 7b)."""
+    if plan.alpha is None:
+        raise ValueError("load_distribution needs an OLD or fixed-split plan (LPP has no alpha)")
+    figure = Figure(figsize=(6.4, 3.2))
+    ax = figure.add_subplot()
+    ax.step(plan.gridpoints[:-1], plan.alpha, where="post")
+    ax.set(xlabel="s", ylabel="alpha (share of arm 1)", ylim=(-0.05, 1.05), xlim=(0, 1),
+           title=f"Load distribution, case {plan.scenario.case}")
+    return figure
+
+
+def _samples(plan, count=400):
+    times = np.linspace(0.0, plan.traversal_time, count)
+    return times, np.array([plan.torques.value(t).ravel() for t in times])
+
+
+def joint_torques(plan):
+    """Joint torques over time against their limits (Figures 5c, 6c, 7c)."""
+    times, torques = _samples(plan)
+    limits = plan.scenario.torque_limits_array.ravel()
+    figure = Figure(figsize=(8, 5))
+    axes = figure.subplots(2, 3, sharex=True)
+    for k, ax in enumerate(axes.ravel()):
+        ax.plot(times, torques[:, k])
+        ax.axhline(limits[k], color="k", lw=0.6, ls=":")
+        ax.axhline(-limits[k], color="k", lw=0.6, ls=":")
+        ax.set_title(_JOINTS[k], fontsize=9)
+        ax.set_ylim(-1.15 * limits[k], 1.15 * limits[k])
+    for ax in axes[1]:
+        ax.set_xlabel("t (s)")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("torque (N m)")
+    figure.suptitle(f"Joint torques, case {plan.scenario.case}: {_label(plan)}")
+    return figure
+
+
+def end_effector_forces(plan):
+    """Each arm's tangential and normal force and moment about the plane's normal (Figure 6b)."""
+    times = np.linspace(0.0, plan.traversal_time, 300)
+    dynamics = plan.problem.dynamics
+    resolved = []
+    for t in times:
+        s = float(np.clip(plan.s_trajectory.value(t)[0, 0], 0.0, 1.0))
+        frame = dynamics.evaluate(s).path_frame
+        resolved.append([frame @ F for F in plan.wrenches.value(t).reshape(2, 6)])
+    resolved = np.array(resolved)  # (M, arm, component)
+    figure = Figure(figsize=(8, 3.4))
+    axes = figure.subplots(1, 3)
+    for ax, (component, name) in zip(axes, [(0, "tangential force f_t (N)"), (1, "normal force f_n (N)"),
+                                            (5, "moment m_z (N m)")]):
+        for arm in range(2):
+            ax.plot(times, resolved[:, arm, component], label=f"arm {arm + 1}")
+        ax.set(xlabel="t (s)", title=name)
+    limits = plan.scenario.internal_force_limits
+    if limits is not None:
+        for ax, limit in ((axes[1], limits[0]), (axes[2], limits[1])):
+            ax.axhline(limit, color="k", lw=0.6, ls=":")
+            ax.axhline(-limit, color="k", lw=0.6, ls=":")
+    axes[0].legend(fontsize=8)
+    figure.suptitle(f"End-effector forces, case {plan.scenario.case}: {_label(plan)}")
+    figure.tight_layout()
+    return figure
+
+
+def alpha_curves(problem, s, sdot):
+    """f_i(alpha) and g_i(alpha) of eq. (31) at (s, sdot), the curves f and g and alpha* (Figure 3)."""
+    rows = load_split_rows(problem.dynamics.evaluate(s), sdot, problem.internal_wrench,
+                           problem.scenario.torque_limits)
+    alphas = np.linspace(0.0, 1.0, 801)
+    f_rows, g_rows = limit_curves(rows, alphas)
+    f, g = acceleration_curves(rows, alphas)
+    bounds = problem.acceleration_bounds(s, sdot, "old")
+    figure = Figure(figsize=(6.4, 4.4))
+    ax = figure.add_subplot()
+    for k in range(f_rows.shape[0]):
+        ax.plot(alphas, f_rows[k], color="tab:blue", lw=0.5, alpha=0.6)
+        ax.plot(alphas, g_rows[k], color="tab:orange", lw=0.5, alpha=0.6)
+    ax.plot(alphas, f, color="tab:blue", lw=2, label="f(alpha): minimum acceleration curve")
+    ax.plot(alphas, g, color="tab:orange", lw=2, label="g(alpha): maximum acceleration curve")
+    ax.plot(bounds.alpha_max, bounds.sddot_max, "o", color="tab:blue", label=f"alpha* = {bounds.alpha_max:.3f} (accel.)")
+    ax.plot(bounds.alpha_min, bounds.sddot_min, "s", color="tab:orange",
+            label=f"alpha* = {bounds.alpha_min:.3f} (decel.)")
+    span = max(abs(bounds.sddot_max), abs(bounds.sddot_min))
+    ax.set(xlabel="alpha", ylabel="sddot (1/s^2)", ylim=(-3 * span, 3 * span), xlim=(0, 1),
+           title=f"f_i and g_i at s = {s:g}, sdot = {sdot:g} 1/s (case {problem.scenario.case})")
+    ax.legend(fontsize=7, loc="lower left")
+    return figure
