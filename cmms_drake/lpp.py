@@ -42,6 +42,29 @@ class LppSolution(NamedTuple):
     wrenches: np.ndarray
 
 
+class _LazySolution:
+    """An :class:`LppSolution` read from the solver's result only as far as it is used."""
+
+    def __init__(self, result, u, x, tau, F):
+        self._result, self._variables = result, (u, x, tau, F)
+
+    @property
+    def sddot(self):
+        return float(self._result.GetSolution(self._variables[0])[0])
+
+    @property
+    def x(self):
+        return float(self._result.GetSolution(self._variables[1])[0])
+
+    @property
+    def torques(self):
+        return self._result.GetSolution(self._variables[2]).reshape(NUM_ARMS, NUM_JOINTS)
+
+    @property
+    def wrenches(self):
+        return self._result.GetSolution(self._variables[3]).reshape(NUM_ARMS, 6)
+
+
 class LppStatus(NamedTuple):
     """Outcome of :meth:`LppProblem.solve`: ``feasible``, ``reason`` (text when not), the solutions."""
 
@@ -153,9 +176,12 @@ class LppProblem:
         self.prog = prog
         self._solver = ClpSolver()
         self._delta = 0.0
+        #: Whatever last loaded its coefficients (planning stages share one program).
+        self.loaded = None
 
     def set_stage(self, coefficients, next_coefficients=None, delta=0.0):
         """Load the point's coefficients (and, with interpolation, the next gridpoint's at s + delta)."""
+        self.loaded = None
         self._blocks[0].load(coefficients, 0.0)
         if self.interpolation:
             self._blocks[1].load(next_coefficients, 2.0 * delta)
@@ -188,10 +214,7 @@ class LppProblem:
         if status != SolutionResult.kSolutionFound:
             return status, None
         block = self._blocks[0]
-        return status, LppSolution(
-            float(result.GetSolution(self.u)[0]), float(result.GetSolution(self.x)[0]),
-            result.GetSolution(block.tau).reshape(NUM_ARMS, NUM_JOINTS),
-            result.GetSolution(block.F).reshape(NUM_ARMS, 6))
+        return status, _LazySolution(result, self.u, self.x, block.tau, block.F)
 
     def least_internal_wrenches(self, coefficients, x, u):
         """Wrenches (2, 6) at (sdot^2, sddot) = (x, u) minimizing sum |F_1 - F_2|.

@@ -67,7 +67,7 @@ def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
     x, u, alpha = np.empty(N + 1), np.empty(N), np.empty(N)
     x[0] = np.clip(x_start, *K[0])
     for i in range(N):
-        step = stages[i].u_bounds(x[i], K[i + 1])
+        step = stages[i].u_bounds(x[i], K[i + 1], sides=(+1,))
         if step is None:
             raise InfeasibleError(f"forward pass lost the controllable set at s = {gridpoints[i]:.6g}",
                                   float(gridpoints[i]), float(np.sqrt(x[i])))

@@ -64,8 +64,9 @@ class SplitStage:
     def _solve(self, rows):
         return old.optimal_load_distribution(rows, self.alpha_range)
 
-    def u_bounds(self, x, next_range=None):
-        """Exact OLD at sdot^2 = x with the extra row u in the interval reaching ``next_range``."""
+    def u_bounds(self, x, next_range=None, sides=(-1, +1)):
+        """Exact OLD at sdot^2 = x with the extra row u in the interval reaching ``next_range``
+        (both sides come from one search; ``sides`` is accepted for the planners' sake)."""
         low, high = _next_u_interval(x, self.delta, next_range)
         rows = old.at_speed(self.rows, x)
         result = self._solve(old.bounded(rows, low, high) if np.isfinite([low, high]).any() else rows)
@@ -167,18 +168,23 @@ class LppStage:
         self.coefficients, self.next_coefficients = coefficients, next_coefficients
 
     def _load(self, next_range):
-        self.program.set_stage(self.coefficients, self.next_coefficients, self.delta)
+        if self.program.loaded is not self:  # the program is shared: load this stage once
+            self.program.set_stage(self.coefficients, self.next_coefficients, self.delta)
+            self.program.loaded = self
         low, high = (-np.inf, np.inf) if next_range is None or self.delta == 0.0 else next_range
         self.program.set_next_x(low, high)
 
-    def u_bounds(self, x, next_range=None):
+    def u_bounds(self, x, next_range=None, sides=(-1, +1)):
+        """The extreme sddot (``sides``: -1 min, +1 max; the other bound is then NaN)."""
         self._load(next_range)
         self.program.set_x(x)
-        status, maximum = self.program.extreme("u", +1)
-        if status != SolutionResult.kSolutionFound:
-            return None
-        _, minimum = self.program.extreme("u", -1)
-        return StageStep(minimum.sddot, maximum.sddot, self.alpha, self.alpha)
+        values = {-1: np.nan, +1: np.nan}
+        for side in sorted(sides, reverse=True):
+            status, solution = self.program.extreme("u", side)
+            if status != SolutionResult.kSolutionFound:
+                return None
+            values[side] = solution.sddot
+        return StageStep(values[-1], values[+1], self.alpha, self.alpha)
 
     def x_range(self, next_range):
         self._load(next_range)

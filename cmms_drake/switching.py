@@ -33,7 +33,7 @@ class _Integrator:
 
     def bound(self, i, x, side):
         """sddot_max (side +1) or sddot_min (side -1) at gridpoint i and sdot^2 = x, None if inadmissible."""
-        step = self.stages[i].u_bounds(max(x, 0.0))
+        step = self.stages[i].u_bounds(max(x, 0.0), sides=(side,))
         if step is None:
             return None
         return step.u_max if side > 0 else step.u_min
