@@ -24,6 +24,7 @@ and every corner is such a candidate, so the result is exact (Theorem 4.2).
 Ties (a flat optimum) go to the alpha nearest 0.5, equal sharing.
 """
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -172,7 +173,7 @@ def candidate_alphas(rows, alpha_range=(0.0, 1.0)):
     n1 = np.concatenate([-rows.b1, -rows.b1])[finite]
     d0 = np.concatenate([rows.a0, rows.a0])[finite]
     d1 = np.concatenate([rows.a1, rows.a1])[finite]
-    i, j = np.triu_indices(n0.size, k=1)
+    i, j = _pairs(n0.size)
     # (n0_i + n1_i a)(d0_j + d1_j a) = (n0_j + n1_j a)(d0_i + d1_i a): A a^2 + B a + C = 0.
     A = n1[i] * d1[j] - n1[j] * d1[i]
     B = n0[i] * d1[j] + n1[i] * d0[j] - n0[j] * d1[i] - n1[j] * d0[i]
@@ -180,6 +181,12 @@ def candidate_alphas(rows, alpha_range=(0.0, 1.0)):
     roots = np.concatenate([_quadratic_roots(A, B, C), [low, 0.5, high]])
     roots = roots[np.isfinite(roots) & (roots >= low - 1e-12) & (roots <= high + 1e-12)]
     return np.unique(np.clip(roots, low, high))
+
+
+@functools.lru_cache(maxsize=64)
+def _pairs(n):
+    """Index pairs i < j of n curves (cached: the row count repeats along a path)."""
+    return np.triu_indices(n, k=1)
 
 
 def _quadratic_roots(A, B, C):
