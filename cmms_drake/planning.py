@@ -17,7 +17,7 @@ from cmms_drake.lpp import LppProblem
 from cmms_drake.reachability import reachability
 from cmms_drake.stages import LppStage, SplitStage
 from cmms_drake.switching import switching_integration
-from cmms_drake.trajectories import Plan, make_plan
+from cmms_drake.trajectories import Plan
 
 INTEGRATORS = ("reachability", "switching")
 DISCRETIZATIONS = ("collocation", "interpolation")
@@ -123,7 +123,7 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
     except InfeasibleError as error:
         raise first_infeasible(problem, method, gridpoints, alpha) or error
     compute_time = time.perf_counter() - started
-    return make_plan(problem, method, integrator, profile, switching_points, steps, compute_time)
+    return Plan(problem, method, integrator, profile, switching_points, steps, compute_time)
 
 
 def _profile(problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end):

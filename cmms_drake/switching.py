@@ -9,6 +9,10 @@ a forward acceleration curve stay admissible (a tangent or discontinuity
 point of the MVC); integration restarts from it. The profile is the lowest of
 the curves at each gridpoint. The acceleration bounds come from the same
 stages as reachability (LPP or OLD), queried without a next-stage constraint.
+
+This suits MVCs where the admissible sddot pinches to a point, as torque and
+force limits make them. A profile here never slides along the MVC (as along a
+pure velocity limit); use reachability for such problems.
 """
 
 import numpy as np

@@ -12,7 +12,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 
 from cmms_drake.bounds import CmmsProblem
 from cmms_drake.model import plane_to_world
-from cmms_drake.planning import plan as make_plan
+from cmms_drake import planning
 
 NUM_JOINTS = 6
 
@@ -28,7 +28,7 @@ class HeldPlan:
         self.plan = plan
         problem, c = plan.problem, plan.problem.dynamics.evaluate(1.0)
         if plan.alpha is not None:
-            wrenches = plan._wrenches_at(c, 0.0, 0.0, plan.alpha.size - 1)
+            wrenches = plan.wrenches_at(c, 0.0, 0.0, plan.alpha.size - 1)
         else:
             wrenches = problem.lpp(regularized=True).least_internal_wrenches(c, 0.0, 0.0)
         self.hold_torque = c.arm_torques(0.0, 0.0, wrenches).ravel()
@@ -74,7 +74,7 @@ class CmmsPlanner(LeafSystem):
         super().__init__()
         self._scenario = scenario
         self._planning = dict(method=method, integrator=integrator, num_gridpoints=num_gridpoints, **options)
-        held = HeldPlan(plan if plan is not None else make_plan(scenario, **self._planning))
+        held = HeldPlan(plan if plan is not None else planning.plan(scenario, **self._planning))
         self._plan_index = self.DeclareAbstractState(AbstractValue.Make(held))
         self._path_port = self.DeclareAbstractInputPort("object_path", AbstractValue.Make(object()))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._replan)
@@ -99,7 +99,7 @@ class CmmsPlanner(LeafSystem):
             return EventStatus.DidNothing()
         path = self._path_port.Eval(context)
         problem = CmmsProblem(self._scenario, path)
-        plan = make_plan(self._scenario, problem=problem, **self._planning)
+        plan = planning.plan(self._scenario, problem=problem, **self._planning)
         state.get_mutable_abstract_state(self._plan_index).set_value(HeldPlan(plan))
         return EventStatus.Succeeded()
 

@@ -90,7 +90,7 @@ class Plan:
     def _sampled_dynamics(self):
         times, s, sdot, u, stage = self._samples
         coefficients = self.problem.dynamics.evaluate_many(s)
-        wrenches = np.array([self._wrenches_at(c, sd, uu, k) for c, sd, uu, k in
+        wrenches = np.array([self.wrenches_at(c, sd, uu, k) for c, sd, uu, k in
                              zip(coefficients, sdot, u, stage)])
         torques = np.array([c.arm_torques(sd, uu, w) for c, sd, uu, w in
                             zip(coefficients, sdot, u, wrenches)])
@@ -98,7 +98,7 @@ class Plan:
         v = np.array([c.dq.ravel() for c in coefficients]) * sdot[:, None]
         return times, q, v, torques.reshape(len(times), -1), wrenches.reshape(len(times), -1)
 
-    def _wrenches_at(self, coefficients, sdot, sddot, stage):
+    def wrenches_at(self, coefficients, sdot, sddot, stage):
         """End-effector wrenches (2, 6) of the plan at a sample of ``stage``.
 
         Split methods: F_1 = alpha P + eps_1, F_2 = (1 - alpha) P - eps_1 (eq. 29).
@@ -166,8 +166,3 @@ def _piecewise_linear(times, values):
         segments.append(np.array([[Polynomial(np.array([values[k, r], slope[r]]))] for r in range(rows)]))
     breaks = np.append(times[starts], times[-1])
     return PiecewisePolynomial(segments, list(breaks))
-
-
-def make_plan(problem, method, integrator, profile, switching_points, steps, compute_time):
-    """A :class:`Plan` from a profile."""
-    return Plan(problem, method, integrator, profile, switching_points, steps, compute_time)
