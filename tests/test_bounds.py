@@ -127,3 +127,14 @@ def test_bad_internal_force_bounds():
 def test_api_is_exported():
     for name in ("acceleration_bounds", "paper_scenario", "CmmsProblem", "InfeasibleError"):
         assert hasattr(cmms_drake, name)
+
+
+def test_specified_internal_forces_shift_the_split():
+    """OLD with eps != 0 (eq. 29) equals the LP with F_1 = alpha P + eps_1 at the same alpha."""
+    problem = CmmsProblem(paper_scenario("5.1", internal_forces=(3.0, -2.0, 1.5)))
+    zero = CmmsProblem(paper_scenario("5.1"))
+    for s, sdot in RNG_POINTS[::3]:
+        fixed = problem.acceleration_bounds(s, sdot, "fixed", alpha=0.4)
+        lpp = problem.acceleration_bounds(s, sdot, "lpp", alpha=0.4)
+        np.testing.assert_allclose([lpp.sddot_min, lpp.sddot_max], [fixed.sddot_min, fixed.sddot_max], rtol=1e-7)
+        assert fixed != zero.acceleration_bounds(s, sdot, "fixed", alpha=0.4)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pydrake.multibody.tree import MultibodyForces
 
-from cmms_drake import CmmsProblem, build_plant, paper_scenario
+from cmms_drake import CmmsProblem, ObjectPath, PathPoint, build_plant, paper_scenario
 
 
 def random_motion(rng):
@@ -94,3 +94,44 @@ def test_soft_contact_maps_grasp_forces_to_the_centre_of_mass():
         # J_i is the tip's Jacobian: its point moves with the grasp point.
         point = dynamics.path.evaluate(0.4)
         np.testing.assert_allclose(c.J[arm][3:] @ c.dq[arm], [point.dp[0], 0, point.dp[1]], atol=1e-12)
+
+
+class TurningArc(ObjectPath):
+    """A curved path on which the bar turns: p(s) on a circle arc, theta(s) = 0.3 s^2."""
+
+    centre, radius = np.array([0.5, 0.9]), 0.25
+
+    def evaluate_many(self, s):
+        s = np.asarray(s, dtype=float)
+        phi = 2.0 + 0.8 * s
+        direction = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+        tangent = np.stack([-np.sin(phi), np.cos(phi)], axis=1)
+        return PathPoint(self.centre + self.radius * direction, 0.8 * self.radius * tangent,
+                         -0.64 * self.radius * direction, 0.3 * s ** 2, 0.6 * s, np.full(s.size, 0.6))
+
+
+def test_curved_turning_path_equals_inverse_dynamics():
+    """The path interface carries curvature and rotation into q'', H and c (eq. 6)."""
+    problem = CmmsProblem(paper_scenario("5.1"), path=TurningArc())
+    dynamics = problem.dynamics
+    plant, context = dynamics.plant, dynamics.context
+    arm_v = np.concatenate([dynamics.model.arm_velocity_indices(i) for i in range(2)])
+    bar_v = np.arange(6, 12)
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        s, sdot, sddot = random_motion(rng)
+        c = dynamics.evaluate(s)
+        point = dynamics.path.evaluate(s)
+        normal = np.array([0.0, -1.0, 0.0])
+        v1, v2 = np.zeros(12), np.zeros(12)
+        v1[arm_v], v2[arm_v] = c.dq.ravel(), c.ddq.ravel()
+        v1[bar_v] = np.concatenate([point.dtheta * normal, [point.dp[0], 0, point.dp[1]]])
+        v2[bar_v] = np.concatenate([point.ddtheta * normal, [point.ddp[0], 0, point.ddp[1]]])
+        plant.SetVelocities(context, v1 * sdot)
+        expected = inverse_dynamics(plant, context, v1 * sddot + v2 * sdot ** 2)
+        scale = np.abs(expected).max()
+        np.testing.assert_allclose((c.a * sddot + c.b * sdot ** 2 + c.g).ravel(), expected[arm_v], atol=1e-9 * scale)
+        np.testing.assert_allclose(c.required_wrench(sdot, sddot), expected[bar_v], atol=1e-9 * scale)
+        # The tips turn with the bar: J_i q_i' is the bar's spatial velocity per unit sdot at its centre.
+        for arm in range(2):
+            np.testing.assert_allclose(c.J[arm] @ c.dq[arm], v1[bar_v], atol=1e-12)
