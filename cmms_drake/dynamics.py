@@ -28,7 +28,7 @@ from cmms_drake.kinematics import JointPath
 from cmms_drake.model import (
     NUM_ARMS, PLANE_NORMAL, build_plant, grasp_offsets, plane_to_world, plane_vector_to_world,
     tip_to_bar)
-from cmms_drake.path import PathPoint, StraightLinePath, check_path_parameter
+from cmms_drake.path import StraightLinePath, check_path_parameter
 
 #: Paper's axes (x, y, z) as world vectors, rows: z is out of the paper's page.
 PAPER_AXES_IN_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], PLANE_NORMAL])
@@ -78,22 +78,23 @@ def skew(r):
     return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
 
 
-def path_frame_matrix(e_t, e_n):
-    """Lambda_i of eq. (8) from the paper-plane tangent and normal (2,) each; shape (6, 6)."""
-    forces = np.vstack([plane_vector_to_world(e_t), plane_vector_to_world(e_n), PLANE_NORMAL])
-    matrix = np.zeros((6, 6))
-    matrix[:3, 3:] = forces
-    matrix[3:, :3] = PAPER_AXES_IN_WORLD
-    return matrix
+def path_frame_matrices(dp):
+    """Lambda_i of eq. (8) for paper-plane tangents ``dp`` (m, 2); shape (m, 6, 6).
 
-
-def _frame(point):
-    """(e_t, e_n) of eq. (8) at a :class:`~cmms_drake.path.PathPoint` (see ObjectPath.frame)."""
-    norm = np.linalg.norm(point.dp)
-    if norm == 0.0:
+    Rows (f_t, f_n, f_b, m_x, m_y, m_z) act on a wrench [m; f]: the force in
+    the path frame (e_t along p', e_n turned +90 deg in the plane, e_b the
+    plane's normal) and the moment about the paper's axes.
+    """
+    norm = np.linalg.norm(dp, axis=1)
+    if np.any(norm == 0.0):
         raise CmmsError("the path has no tangent where p'(s) = 0")
-    e_t = point.dp / norm
-    return e_t, np.array([-e_t[1], e_t[0]])
+    e_t = dp / norm[:, None]
+    matrix = np.zeros((dp.shape[0], 6, 6))
+    matrix[:, 0, 3:] = np.column_stack([e_t[:, 0], np.zeros(len(e_t)), e_t[:, 1]])
+    matrix[:, 1, 3:] = np.column_stack([-e_t[:, 1], np.zeros(len(e_t)), e_t[:, 0]])
+    matrix[:, 2, 3:] = PLANE_NORMAL
+    matrix[:, 3:, :3] = PAPER_AXES_IN_WORLD
+    return matrix
 
 
 class PathDynamics:
@@ -139,7 +140,30 @@ class PathDynamics:
         s = np.array([check_path_parameter(value) for value in np.atleast_1d(s)])
         points = self.path.evaluate_many(s)
         joints = self.joint_path.evaluate_many(s)
-        return [self._at(k, s[k], points, joints) for k in range(s.size)]
+        V1, V2 = self._path_velocities(points, joints.dq, joints.ddq)
+        frames = path_frame_matrices(points.dp)
+        B = np.tile(np.eye(6), (NUM_ARMS, 1, 1))
+        arm, bar = self._arm_index, self._bar_v
+        result = []
+        for k in range(s.size):
+            X_WB = plane_to_world(points.p[k], points.theta[k])
+            a_all, b_all, g_all, J, B_k = self._drake_terms(joints.q[k], X_WB, V1[k], V2[k], B)
+            result.append(DynamicsCoefficients(
+                s[k], joints.q[k], joints.dq[k], joints.ddq[k], a_all[arm], b_all[arm], g_all[arm], J, B_k,
+                a_all[bar], b_all[bar], g_all[bar], frames[k]))
+        return result
+
+    def _drake_terms(self, q, X_WB, v1, v2, B):
+        """M v1, M v2 + C(q, v1) v1, -tau_g (nv each), J (2, 6, 3) and B (2, 6, 6) from the plant."""
+        plant, context = self.plant, self.context
+        for arm in range(NUM_ARMS):
+            plant.SetPositions(context, self.model.arms[arm], q[arm])
+        plant.SetFloatingBaseBodyPoseInWorldFrame(context, self.model.bar, X_WB)
+        plant.SetVelocities(context, v1)
+        mass = plant.CalcMassMatrix(context)
+        J, B = self._contact_maps(X_WB, B)
+        return (mass @ v1, mass @ v2 + plant.CalcBiasTerm(context),
+                -plant.CalcGravityGeneralizedForces(context), J, B)
 
     def set_motion(self, context, coefficients, sdot, sddot):
         """Set q and v of the motion (s, sdot, sddot) in ``context``; return vdot (nv,).
@@ -148,47 +172,31 @@ class PathDynamics:
         path's derivatives come from ``self.path``.
         """
         plant, c = self.plant, coefficients
-        point = self.path.evaluate(c.s)
-        v1, v2 = self._path_velocities(point, c.dq, c.ddq)
+        points = self.path.evaluate_many([c.s])
+        V1, V2 = self._path_velocities(points, c.dq[None], c.ddq[None])
         for arm in range(NUM_ARMS):
             plant.SetPositions(context, self.model.arms[arm], c.q[arm])
-        plant.SetFloatingBaseBodyPoseInWorldFrame(context, self.model.bar, plane_to_world(point.p, point.theta))
-        plant.SetVelocities(context, v1 * sdot)
-        return v1 * sddot + v2 * sdot ** 2
+        plant.SetFloatingBaseBodyPoseInWorldFrame(
+            context, self.model.bar, plane_to_world(points.p[0], points.theta[0]))
+        plant.SetVelocities(context, V1[0] * sdot)
+        return V1[0] * sddot + V2[0] * sdot ** 2
 
-    def _path_velocities(self, point, dq, ddq):
-        """d(v)/ds and d^2(v)/ds^2 of the plant's generalized velocities, each (nv,)."""
-        v1, v2 = np.zeros(self.plant.num_velocities()), np.zeros(self.plant.num_velocities())
+    def _path_velocities(self, points, dq, ddq):
+        """d(v)/ds and d^2(v)/ds^2 of the plant's generalized velocities, each (m, nv)."""
+        m, nv = dq.shape[0], self.plant.num_velocities()
+        V1, V2 = np.zeros((m, nv)), np.zeros((m, nv))
         for arm, index in enumerate(self._arm_v):
-            v1[index], v2[index] = dq[arm], ddq[arm]
-        v1[self._bar_v] = np.concatenate([point.dtheta * PLANE_NORMAL, plane_vector_to_world(point.dp)])
-        v2[self._bar_v] = np.concatenate([point.ddtheta * PLANE_NORMAL, plane_vector_to_world(point.ddp)])
-        return v1, v2
+            V1[:, index], V2[:, index] = dq[:, arm], ddq[:, arm]
+        for V, angle, position in ((V1, points.dtheta, points.dp), (V2, points.ddtheta, points.ddp)):
+            V[:, self._bar_v[:3]] = angle[:, None] * PLANE_NORMAL
+            V[:, self._bar_v[3:]] = np.column_stack([position[:, 0], np.zeros(m), position[:, 1]])
+        return V1, V2
 
-    def _at(self, k, s, points, joints):
-        plant, context = self.plant, self.context
-        point = PathPoint(*(part[k] for part in points))
-        q, dq, ddq = joints.q[k], joints.dq[k], joints.ddq[k]
-        v1, v2 = self._path_velocities(point, dq, ddq)
-        for arm in range(NUM_ARMS):
-            plant.SetPositions(context, self.model.arms[arm], q[arm])
-        X_WB = plane_to_world(point.p, point.theta)
-        plant.SetFloatingBaseBodyPoseInWorldFrame(context, self.model.bar, X_WB)
-        plant.SetVelocities(context, v1)
-        mass = plant.CalcMassMatrix(context)
-        a_all = mass @ v1
-        b_all = mass @ v2 + plant.CalcBiasTerm(context)
-        g_all = -plant.CalcGravityGeneralizedForces(context)
-        J, B = self._contact_maps(X_WB)
-        arm, bar = self._arm_index, self._bar_v
-        return DynamicsCoefficients(
-            s, q, dq, ddq, a_all[arm], b_all[arm], g_all[arm], J, B,
-            a_all[bar], b_all[bar], g_all[bar], path_frame_matrix(*_frame(point)))
-
-    def _contact_maps(self, X_WB):
+    def _contact_maps(self, X_WB, B):
+        """J (2, 6, 3) and B (2, 6, 6): ``B`` itself for rigid contact, else a copy with S_i."""
         plant, context, world = self.plant, self.context, self.plant.world_frame()
         J = np.empty((NUM_ARMS, 6, 3))
-        B = np.tile(np.eye(6), (NUM_ARMS, 1, 1))
+        B = B.copy() if self._soft else B
         for arm, tip in enumerate(self.model.tips):
             full = plant.CalcJacobianSpatialVelocity(
                 context, JacobianWrtVariable.kV, tip, self._p_TP[arm], world, world)
