@@ -42,7 +42,7 @@ def internal_wrench(scenario):
     return np.concatenate([mz * PLANE_NORMAL, plane_vector_to_world((fx, fy))])
 
 
-def internal_force_bounds(scenario):
+def scenario_internal_bounds(scenario):
     """Bounds on Lambda_i F_i of eq. (8) from ``scenario.internal_force_limits``.
 
     Returns:
@@ -88,7 +88,7 @@ class CmmsProblem:
         self.dynamics = PathDynamics(scenario, path)
         self._internal_bounds = (check_internal_bounds(internal_force_bounds)
                                  if internal_force_bounds is not None
-                                 else globals()["internal_force_bounds"](scenario))
+                                 else scenario_internal_bounds(scenario))
         self._lpp = {}
         self.internal_wrench = internal_wrench(scenario)
 
@@ -113,7 +113,7 @@ class CmmsProblem:
         if method == "fixed" and alpha is None:
             raise CmmsError("method 'fixed' needs alpha= (the load share of arm 1 in [0, 1])")
         if alpha is not None:
-            alpha = _check_alpha(alpha)
+            alpha = check_alpha(alpha)
         c = coefficients if coefficients is not None else self.dynamics.evaluate(s)
         if method == "lpp":
             status = self.lpp(alpha).solve(c, sdot)
@@ -143,7 +143,8 @@ class CmmsProblem:
             "torque limits conflict)", s, sdot)
 
 
-def _check_alpha(alpha):
+def check_alpha(alpha):
+    """``alpha`` as a float in [0, 1] (the load share of arm 1), or the package's error."""
     try:
         value = float(alpha)
     except (TypeError, ValueError):

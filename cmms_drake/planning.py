@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from cmms_drake import old
-from cmms_drake.bounds import METHODS, CmmsProblem, _check_alpha
+from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha
 from cmms_drake.dynamics import check_speed
 from cmms_drake.errors import CmmsError, InfeasibleError
 from cmms_drake.lpp import LppProblem
@@ -107,7 +107,7 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
     alpha = options.get("alpha")
     if method == "fixed" and alpha is None:
         raise CmmsError("method 'fixed' needs alpha= (the load share of arm 1 in [0, 1])")
-    alpha = None if alpha is None else _check_alpha(alpha)
+    alpha = None if alpha is None else check_alpha(alpha)
     if method == "old" and alpha is not None:
         raise CmmsError("method 'old' chooses alpha itself; use method 'fixed' for a given alpha")
     if scenario.contact != "rigid":

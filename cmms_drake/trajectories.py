@@ -76,12 +76,16 @@ class Plan:
 
     @functools.cached_property
     def _samples(self):
-        """SAMPLES_PER_STAGE + 1 samples of every stage, ends included (the stage's
-        sddot holds up to its end): times, s, sdot, sddot and the stage, each (M,)."""
-        N = self.gridpoints.size - 1
-        fractions = np.linspace(0.0, 1.0, SAMPLES_PER_STAGE + 1)
-        stage = np.repeat(np.arange(N), fractions.size)
-        local = np.tile(fractions, N) * np.diff(self.times)[stage]
+        """Samples of every stage, ends included (the stage's sddot holds up to its end):
+        times, s, sdot, sddot and the stage of each, each (M,).
+
+        A stage gets SAMPLES_PER_STAGE intervals, more if it lasts longer than the median
+        stage (the slow stages at rest's side), so that samples are never far apart in time.
+        """
+        dt = np.diff(self.times)
+        counts = SAMPLES_PER_STAGE * np.maximum(1, np.ceil(dt / np.median(dt))).astype(int)
+        stage = np.repeat(np.arange(dt.size), counts + 1)
+        local = np.concatenate([np.linspace(0.0, 1.0, n + 1) for n in counts]) * dt[stage]
         u, sdot0 = self.sddot[stage], self.sdot[stage]
         s = np.clip(self.gridpoints[stage] + sdot0 * local + 0.5 * u * local ** 2, 0.0, 1.0)
         return self.times[stage] + local, s, np.maximum(sdot0 + u * local, 0.0), u, stage
@@ -117,6 +121,13 @@ class Plan:
         W = 0.5 * (F[0] - F[1])
         return np.array([0.5 * P + W, 0.5 * P - W])
 
+    @property
+    def torque_samples(self):
+        """The plan's own torque samples, which its torque trajectory interpolates: times (M,),
+        torques (M, 6) and the stage of each (M,); every stage's samples include both its ends."""
+        times, _, _, torques, _ = self._sampled_dynamics
+        return times, torques, self._samples[4]
+
     @functools.cached_property
     def positions(self):
         times, q, v, _, _ = self._sampled_dynamics
@@ -129,12 +140,12 @@ class Plan:
     @functools.cached_property
     def torques(self):
         times, _, _, torques, _ = self._sampled_dynamics
-        return _piecewise_linear(times, torques)
+        return _piecewise_linear(times, torques, self._samples[4])
 
     @functools.cached_property
     def wrenches(self):
         times, _, _, _, wrenches = self._sampled_dynamics
-        return _piecewise_linear(times, wrenches)
+        return _piecewise_linear(times, wrenches, self._samples[4])
 
     def alpha_at(self, t):
         """Load share of arm 1 at time ``t`` (s), None for LPP."""
@@ -150,14 +161,13 @@ def _hermite(times, values, rates):
     return PiecewisePolynomial.CubicHermite(times[keep], values[keep].T, rates[keep].T)
 
 
-def _piecewise_linear(times, values):
+def _piecewise_linear(times, values, stage):
     """Linear between consecutive samples of a stage, with a jump where a stage ends.
 
-    ``times`` (M,) holds SAMPLES_PER_STAGE + 1 samples per stage, ends included;
-    ``values`` (M, n).
+    ``times`` (M,) holds each stage's samples, ends included, ``stage`` (M,) the
+    stage of each; ``values`` (M, n).
     """
-    per = SAMPLES_PER_STAGE + 1
-    starts = np.delete(np.arange(times.size - 1), np.arange(per - 1, times.size - 1, per))
+    starts = np.flatnonzero(stage[1:] == stage[:-1])
     rows = values.shape[1]
     segments = []
     for k in starts:

@@ -6,7 +6,6 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from cmms_drake import CmmsError, CmmsProblem, paper_scenario
 from cmms_drake.planning import plan
-from cmms_drake.trajectories import SAMPLES_PER_STAGE
 from cmms_drake.verification import check_plan
 
 REFERENCE = np.array([[100.0, 80.0, 50.0], [100.0, 80.0, 50.0]])
@@ -33,10 +32,11 @@ def test_plans_hold_limits_or_fail_cleanly(name, alpha, scale, mass, start, end)
     check = check_plan(result, resolution=5)
     # Interpolation holds the limits at both ends of every stage (up to the LP's tolerance).
     # Inside a stage they may be passed a little, most where the LP has squeezed the admissible
-    # wrenches to a point (braking at the limit into the end): measured up to 0.75% at N = 40.
-    samples = np.abs(result._sampled_dynamics[3]) / scenario.torque_limits_array.ravel()
-    per_stage = SAMPLES_PER_STAGE + 1
-    ends = np.r_[0:len(samples):per_stage, per_stage - 1:len(samples):per_stage]
+    # wrenches to a point (braking at the limit into the end): measured up to 0.63% at N = 40.
+    _, torques, stage = result.torque_samples
+    samples = np.abs(torques) / scenario.torque_limits_array.ravel()
+    change = stage[1:] != stage[:-1]
+    ends = np.r_[True, change] | np.r_[change, True]  # each stage's first and last sample
     assert samples[ends].max() <= 1 + 1e-6
     assert check.torque_ratio <= 1 + 1e-2
     assert check.wrench_error < 1e-8
