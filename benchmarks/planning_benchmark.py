@@ -34,6 +34,20 @@ def median_time(run, repeats):
     return statistics.median(times)
 
 
+def point_times(problem, repeats, count=200):
+    """The paper's own comparison: the cost of the bounds at one phase-plane point."""
+    coefficients = problem.dynamics.evaluate(0.5)
+    print(f"bounds at one phase-plane point (median of {repeats} x {count} calls):")
+    reference = None
+    for method, options in (("lpp", {}), ("old", {}), ("fixed", {"alpha": 0.5})):
+        def run():
+            for _ in range(count):
+                problem.acceleration_bounds(0.5, 3.0, method, coefficients=coefficients, **options)
+        elapsed = median_time(run, repeats) / count
+        reference = reference or elapsed
+        print(f"  {method:<6} {1e6 * elapsed:8.1f} us   {elapsed / reference:5.2f} x LPP")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
@@ -42,6 +56,7 @@ def main():
     args = parser.parse_args()
     problem = CmmsProblem(paper_scenario(args.case))
     drake = DrakeToppraBaseline(problem.scenario, 0, problem)
+    point_times(problem, args.repeats)
     print(f"case {args.case}, median of {args.repeats} runs; ratio = time / Drake Toppra (alpha = 0)")
     print(f"{'N':>5} {'planner':<22} {'median ms':>10} {'ratio':>7} {'ms per stage':>13}")
     for N in args.sizes:
