@@ -141,14 +141,18 @@ def limit_curves(rows, alphas):
     rho = rows.a0[:, None] + rows.a1[:, None] * alphas
     bias = rows.b0[:, None] + rows.b1[:, None] * alphas
     pole = np.abs(rho) <= POLE_TOLERANCE
-    safe = np.where(pole, 1.0, rho)
-    at_lower = (rows.lower[:, None] - bias) / safe
-    at_upper = (rows.upper[:, None] - bias) / safe
-    f = np.where(rho > 0, at_upper, at_lower)
-    g = np.where(rho > 0, at_lower, at_upper)
-    inside = (bias >= rows.lower[:, None]) & (bias <= rows.upper[:, None])
-    f = np.where(pole, np.where(inside, np.inf, -np.inf), f)
-    g = np.where(pole, np.where(inside, -np.inf, np.inf), g)
+    has_pole = pole.any()
+    if has_pole:
+        rho = np.where(pole, 1.0, rho)
+    at_lower = (rows.lower[:, None] - bias) / rho
+    at_upper = (rows.upper[:, None] - bias) / rho
+    positive = rho > 0
+    f = np.where(positive, at_upper, at_lower)
+    g = np.where(positive, at_lower, at_upper)
+    if has_pole:
+        inside = (bias >= rows.lower[:, None]) & (bias <= rows.upper[:, None])
+        f = np.where(pole, np.where(inside, np.inf, -np.inf), f)
+        g = np.where(pole, np.where(inside, -np.inf, np.inf), g)
     return f, g
 
 
@@ -167,43 +171,45 @@ def candidate_alphas(rows, alpha_range=(0.0, 1.0)):
     low, high = alpha_range
     if low == high:
         return np.array([float(low)])
+    # Curve k of row k % n: u = (n0 + n1 a) / (d0 + d1 a) at the upper (k < n) or lower limit.
     n0 = np.concatenate([rows.upper - rows.b0, rows.lower - rows.b0])
+    n1 = -np.concatenate([rows.b1, rows.b1])
+    d0, d1 = np.concatenate([rows.a0, rows.a0]), np.concatenate([rows.a1, rows.a1])
+    i, j = _pairs(rows.a0.size)
     finite = np.isfinite(n0)  # an infinite limit draws no curve
-    n0 = n0[finite]
-    n1 = np.concatenate([-rows.b1, -rows.b1])[finite]
-    d0 = np.concatenate([rows.a0, rows.a0])[finite]
-    d1 = np.concatenate([rows.a1, rows.a1])[finite]
-    i, j = _pairs(n0.size)
+    if not finite.all():
+        keep = finite[i] & finite[j]
+        i, j = i[keep], j[keep]
+        n0 = np.where(finite, n0, 0.0)
     # (n0_i + n1_i a)(d0_j + d1_j a) = (n0_j + n1_j a)(d0_i + d1_i a): A a^2 + B a + C = 0.
     A = n1[i] * d1[j] - n1[j] * d1[i]
     B = n0[i] * d1[j] + n1[i] * d0[j] - n0[j] * d1[i] - n1[j] * d0[i]
     C = n0[i] * d0[j] - n0[j] * d0[i]
     roots = np.concatenate([_quadratic_roots(A, B, C), [low, 0.5, high]])
-    roots = roots[np.isfinite(roots) & (roots >= low - 1e-12) & (roots <= high + 1e-12)]
-    return np.unique(np.clip(roots, low, high))
+    roots = roots[(roots >= low - 1e-12) & (roots <= high + 1e-12)]  # NaN fails both
+    roots.sort()
+    return np.clip(roots, low, high)
 
 
 @functools.lru_cache(maxsize=64)
 def _pairs(n):
-    """Index pairs i < j of n curves (cached: the row count repeats along a path)."""
-    return np.triu_indices(n, k=1)
+    """Index pairs i < j of the 2 n curves of n rows, without a row's own two curves (they
+    never meet); cached, as the row count repeats along a path."""
+    i, j = np.triu_indices(2 * n, k=1)
+    keep = j != i + n
+    return i[keep], j[keep]
 
 
 def _quadratic_roots(A, B, C):
-    """Real roots of A a^2 + B a + C (vectorized; NaN where none). Shape (2 * len(A),)."""
-    scale = np.maximum.reduce([np.abs(A), np.abs(B), np.abs(C)])
-    scale = np.where(scale == 0.0, 1.0, scale)
-    A, B, C = A / scale, B / scale, C / scale
-    linear = np.abs(A) <= 1e-14
-    disc = B * B - 4.0 * A * C
-    real = disc >= 0.0
-    q = -0.5 * (B + np.copysign(np.sqrt(np.where(real, disc, 0.0)), B))
+    """Real roots of A a^2 + B a + C (vectorized; NaN where none). Shape (2 * len(A),).
+
+    Where A vanishes against B and C the one root -C / B comes out twice.
+    """
     with np.errstate(divide="ignore", invalid="ignore"):
-        r1 = np.where(linear, -C / B, q / A)
-        r2 = np.where(linear, np.nan, C / q)
-    r1 = np.where(real | linear, r1, np.nan)
-    r2 = np.where(real, r2, np.nan)
-    return np.concatenate([r1, r2])
+        root = np.sqrt(B * B - 4.0 * A * C)  # NaN where the roots are complex
+        q = -0.5 * (B + np.copysign(root, B))
+        linear = np.abs(A) <= 1e-14 * (np.abs(B) + np.abs(C))
+        return np.concatenate([np.where(linear, -C / B, q / A), C / q])
 
 
 def fixed_split_interval(rows, alpha):
