@@ -10,6 +10,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from cmms_drake.bounds import CmmsProblem
+from cmms_drake.errors import CmmsError
 from cmms_drake.planning import plan
 from cmms_drake.scenario import paper_scenario
 
@@ -54,6 +55,9 @@ def paper_table(num_gridpoints=100, cases=("5.1", "5.2", "5.3"), integrators=("r
     Each case runs LPP, OLD, the equal split (alpha = 0.5) and, for 5.2, unbounded LPP;
     ``methods`` (a list of (method, alpha)) replaces that list.
     """
+    unknown = sorted(set(cases) - set(PAPER_RESULTS))
+    if unknown:
+        raise CmmsError(f"unknown paper case(s) {unknown}; expected some of {sorted(PAPER_RESULTS)}")
     rows = []
     for case in cases:
         problem = CmmsProblem(paper_scenario(case))

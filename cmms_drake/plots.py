@@ -9,6 +9,7 @@ directly, so they work with any backend (Agg included) and never open a window.
 import numpy as np
 from matplotlib.figure import Figure
 
+from cmms_drake.errors import CmmsError
 from cmms_drake.old import acceleration_curves, limit_curves, load_split_rows
 from cmms_drake.planning import maximum_velocity_curve
 
@@ -21,7 +22,9 @@ def _label(plan):
 
 def phase_plane(plans, mvc=True):
     """sdot over s for one plan or several overlaid, with the MVC and the switching points."""
-    plans = plans if isinstance(plans, (list, tuple)) else [plans]
+    plans = list(plans) if isinstance(plans, (list, tuple)) else [plans]
+    if not plans:
+        raise CmmsError("phase_plane needs at least one plan")
     figure = Figure(figsize=(6.4, 4.2))
     ax = figure.add_subplot()
     for plan in plans:
@@ -41,7 +44,7 @@ def phase_plane(plans, mvc=True):
 def load_distribution(plan):
     """alpha(s): arm 1's share of the required wrench along the path (Figures 5b, 7b)."""
     if plan.alpha is None:
-        raise ValueError("load_distribution needs an OLD or fixed-split plan (LPP has no alpha)")
+        raise CmmsError("load_distribution needs an OLD or fixed-split plan (LPP has no alpha)")
     figure = Figure(figsize=(6.4, 3.2))
     ax = figure.add_subplot()
     ax.step(plan.gridpoints[:-1], plan.alpha, where="post")

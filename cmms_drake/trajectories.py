@@ -43,6 +43,8 @@ class Plan:
         steps: phase-plane steps (stages for reachability, integration steps for switching).
         compute_time: wall time of the planning, s.
         times: t_i at the gridpoints, shape (N + 1,), s.
+        profile: the integrator's :class:`~cmms_drake.reachability.Profile`
+            (sdot^2 per gridpoint, and reachability's controllable sets).
         s_trajectory, positions, velocities, torques, wrenches: Drake
             ``PiecewisePolynomial`` over [0, traversal_time] of s(t), the joint
             positions and velocities of both arms (6 rows, arm 1 then arm 2),
@@ -64,7 +66,7 @@ class Plan:
         self.compute_time = float(compute_time)
         self.times = stage_times(profile.gridpoints, profile.x)
         self.traversal_time = float(self.times[-1])
-        self._profile = profile
+        self.profile = profile
 
     def __repr__(self):
         return (f"Plan(case={self.scenario.case!r}, method={self.method!r}, integrator={self.integrator!r}, "

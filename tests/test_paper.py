@@ -63,3 +63,9 @@ def test_table_prints_the_paper_beside_ours(rows):
     assert "339" in text and "393" in text and "316" in text
     assert len(text.splitlines()) == len(rows) + 2
     assert {case for case in PAPER_RESULTS} == {r.case for r in rows}
+
+
+def test_unknown_case_is_the_package_error():
+    from cmms_drake import CmmsError
+    with pytest.raises(CmmsError, match="unknown paper case"):
+        paper_table(cases=("6.1",))

@@ -138,3 +138,8 @@ def test_bad_plan_input(kwargs, message):
     arguments = {"method": "old", **kwargs}
     with pytest.raises(CmmsError, match=message):
         plan(scenario, problem=problem_for("5.1"), **arguments)
+
+
+def test_check_plan_needs_a_sample_count():
+    with pytest.raises(CmmsError, match="resolution must be"):
+        check_plan(plan_for("5.1", "old"), resolution=0)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from cmms_drake import plots
+from cmms_drake import CmmsError, plots
 from cmms_drake.planning import maximum_velocity_curve
 from conftest import plan_for, problem_for
 
@@ -41,5 +41,7 @@ def test_other_figures():
     curves = plots.alpha_curves(problem_for("5.1"), 0.4, 3.0)
     labels = [line.get_label() for line in curves.axes[0].lines]
     assert any(label.startswith("alpha* =") for label in labels)
-    with pytest.raises(ValueError, match="OLD or fixed"):
+    with pytest.raises(CmmsError, match="OLD or fixed"):
         plots.load_distribution(lpp)
+    with pytest.raises(CmmsError, match="at least one plan"):
+        plots.phase_plane([])

@@ -8,6 +8,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
+from cmms_drake import CmmsError
 from cmms_drake.simulation import simulate
 from conftest import plan_for
 
@@ -63,3 +64,10 @@ def test_recording_renders_in_headless_chromium(tmp_path):
     blue = (image[..., 2] - image[..., 0] > 0.25).mean()
     red = (image[..., 0] - image[..., 2] > 0.4).mean()
     assert blue > 0.005 and red > 0.0002, (blue, red)
+
+
+@pytest.mark.parametrize("options, message", [({"time_step": 0.0}, "time_step must be a positive"),
+                                              ({"hold": -1.0}, "hold must be >= 0")])
+def test_bad_simulation_options(options, message):
+    with pytest.raises(CmmsError, match=message):
+        simulate(plan_for("5.1", "old"), **options)
