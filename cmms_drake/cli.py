@@ -14,7 +14,7 @@ import time
 
 from cmms_drake.bounds import CmmsProblem
 from cmms_drake.errors import CmmsError
-from cmms_drake.paper import TableRow, format_table, paper_table
+from cmms_drake.paper import TableRow, format_table, paper_plans, table_rows
 from cmms_drake.planning import plan
 from cmms_drake.scenario import paper_scenario
 
@@ -51,18 +51,25 @@ def _check(args):
         raise CmmsError(f"--alpha must lie in [0, 1], got {args.alpha}")
 
 
-def _figures(case, args, output):
+def _plan(case, method, args, plans):
+    """The reachability plan of ``method`` for ``case``: from the table's plans if it made one."""
+    label = method if method != "fixed" else f"fixed a={args.alpha:g}"
+    if (label, "reachability") in plans:
+        return plans[label, "reachability"]
+    return plan(paper_scenario(case), method, num_gridpoints=args.gridpoints,
+                **({"alpha": args.alpha} if method == "fixed" else {}))
+
+
+def _figures(case, args, output, plans):
     """The paper's figures of ``case`` as PNG files in ``output``; returns their paths."""
     from cmms_drake import plots
-    problem = CmmsProblem(paper_scenario(case))
-    plans = {m: plan(problem.scenario, m, num_gridpoints=args.gridpoints, problem=problem)
-             for m in ("lpp", "old")}
-    shown = plans[PAPER_METHOD[case]]
-    figures = {"phase_plane": plots.phase_plane([plans["lpp"], plans["old"]]),
-               "load_distribution": plots.load_distribution(plans["old"]),
+    lpp, old = _plan(case, "lpp", args, plans), _plan(case, "old", args, plans)
+    shown = lpp if PAPER_METHOD[case] == "lpp" else old
+    figures = {"phase_plane": plots.phase_plane([lpp, old]),
+               "load_distribution": plots.load_distribution(old),
                "joint_torques": plots.joint_torques(shown),
                "end_effector_forces": plots.end_effector_forces(shown),
-               "alpha_curves": plots.alpha_curves(problem, 0.4, 0.5 * float(plans["old"].sdot.max()))}
+               "alpha_curves": plots.alpha_curves(old.problem, 0.4, 0.5 * float(old.sdot.max()))}
     paths = []
     for name, figure in figures.items():
         paths.append(os.path.join(output, f"case_{case}_{name}.png"))
@@ -70,13 +77,11 @@ def _figures(case, args, output):
     return paths
 
 
-def _recording(case, args, output, meshcat):
+def _recording(case, args, output, meshcat, plans):
     from cmms_drake.simulation import simulate
     method = args.method or PAPER_METHOD[case]
-    result = plan(paper_scenario(case), method, num_gridpoints=args.gridpoints,
-                  **({"alpha": args.alpha} if method == "fixed" else {}))
     path = os.path.join(output, f"case_{case}_{method}_simulation.html")
-    simulated = simulate(result, html_path=path, meshcat=meshcat)
+    simulated = simulate(_plan(case, method, args, plans), html_path=path, meshcat=meshcat)
     return path, simulated
 
 
@@ -94,11 +99,12 @@ def run(args):
     rows = []
     for case in cases:
         started = time.perf_counter()
-        rows += paper_table(args.gridpoints, (case,), integrators, methods)
-        written = [] if args.no_plots else _figures(case, args, args.output)
+        plans = paper_plans(case, args.gridpoints, integrators, methods)
+        rows += table_rows(case, plans)
+        written = [] if args.no_plots else _figures(case, args, args.output, plans)
         note = ""
         if not args.no_simulation:
-            path, simulated = _recording(case, args, args.output, meshcat)
+            path, simulated = _recording(case, args, args.output, meshcat, plans)
             written.append(path)
             note = f", simulated (max tracking error {1e3 * simulated.max_tracking_error:.2f} mm)"
         print(f"case {case}: planned{note} in {time.perf_counter() - started:.1f} s; "

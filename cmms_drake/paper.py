@@ -48,6 +48,36 @@ def table_methods(case):
     return methods + [("lpp-unbounded", None)] if case == "5.2" else methods
 
 
+def paper_plans(case, num_gridpoints=100, integrators=("reachability", "switching"), methods=None):
+    """The plans of one paper case: a dict (method label, integrator) -> Plan.
+
+    Labels: "lpp", "old", "fixed a=0.5" and, for 5.2, "lpp-unbounded" (its LPP without the
+    internal-force limits); ``methods`` (a list of (method, alpha)) replaces that list.
+    """
+    if case not in PAPER_RESULTS:
+        raise CmmsError(f"unknown paper case {case!r}; expected one of {sorted(PAPER_RESULTS)}")
+    problem = CmmsProblem(paper_scenario(case))
+    plans = {}
+    for method, alpha in methods or table_methods(case):
+        target = problem
+        if method == "lpp-unbounded":
+            target = CmmsProblem(paper_scenario(case, internal_force_limits=None))
+        label = method if alpha is None else f"fixed a={alpha:g}"
+        for integrator in integrators:
+            plans[label, integrator] = plan(target.scenario, method.split("-")[0], integrator, num_gridpoints,
+                                            problem=target, **({} if alpha is None else {"alpha": alpha}))
+    return plans
+
+
+def table_rows(case, plans):
+    """The :class:`TableRow` of each plan of ``case`` (from :func:`paper_plans`), the paper's beside."""
+    reported = {method: values for method, *values in PAPER_RESULTS[case]}
+    return [TableRow(case, label, integrator, *reported.get(label, (None,) * 4), result.traversal_time,
+                     tuple(float(v) for v in np.round(result.switching_points, 4)), result.steps,
+                     result.compute_time)
+            for (label, integrator), result in plans.items()]
+
+
 def paper_table(num_gridpoints=100, cases=("5.1", "5.2", "5.3"), integrators=("reachability", "switching"),
                 methods=None):
     """Plan every case of the paper with each method and integrator; a list of :class:`TableRow`.
@@ -58,22 +88,8 @@ def paper_table(num_gridpoints=100, cases=("5.1", "5.2", "5.3"), integrators=("r
     unknown = sorted(set(cases) - set(PAPER_RESULTS))
     if unknown:
         raise CmmsError(f"unknown paper case(s) {unknown}; expected some of {sorted(PAPER_RESULTS)}")
-    rows = []
-    for case in cases:
-        problem = CmmsProblem(paper_scenario(case))
-        reported = {method: values for method, *values in PAPER_RESULTS[case]}
-        for method, alpha in methods or table_methods(case):
-            target = problem
-            if method == "lpp-unbounded":
-                target = CmmsProblem(paper_scenario(case, internal_force_limits=None))
-            for integrator in integrators:
-                result = plan(target.scenario, method.split("-")[0], integrator, num_gridpoints,
-                              problem=target, **({} if alpha is None else {"alpha": alpha}))
-                paper = reported.get(method, (None,) * 4)
-                rows.append(TableRow(case, method if alpha is None else f"fixed a={alpha:g}", integrator,
-                                     *paper, result.traversal_time, tuple(float(v) for v in np.round(result.switching_points, 4)),
-                                     result.steps, result.compute_time))
-    return rows
+    return [row for case in cases
+            for row in table_rows(case, paper_plans(case, num_gridpoints, integrators, methods))]
 
 
 def format_table(rows):

@@ -9,6 +9,7 @@ directly, so they work with any backend (Agg included) and never open a window.
 import numpy as np
 from matplotlib.figure import Figure
 
+from cmms_drake.dynamics import path_frame_matrices
 from cmms_drake.errors import CmmsError
 from cmms_drake.old import acceleration_curves, limit_curves, load_split_rows
 from cmms_drake.planning import maximum_velocity_curve
@@ -81,13 +82,10 @@ def joint_torques(plan):
 def end_effector_forces(plan):
     """Each arm's tangential and normal force and moment about the plane's normal (Figure 6b)."""
     times = np.linspace(0.0, plan.traversal_time, 300)
-    dynamics = plan.problem.dynamics
-    resolved = []
-    for t in times:
-        s = float(np.clip(plan.s_trajectory.value(t)[0, 0], 0.0, 1.0))
-        frame = dynamics.evaluate(s).path_frame
-        resolved.append([frame @ F for F in plan.wrenches.value(t).reshape(2, 6)])
-    resolved = np.array(resolved)  # (M, arm, component)
+    s = np.clip([plan.s_trajectory.value(t)[0, 0] for t in times], 0.0, 1.0)
+    frames = path_frame_matrices(plan.problem.dynamics.path.evaluate_many(s).dp)
+    wrenches = np.array([plan.wrenches.value(t).reshape(2, 6) for t in times])
+    resolved = np.einsum("mij,maj->mai", frames, wrenches)  # (M, arm, component)
     figure = Figure(figsize=(8, 3.4))
     axes = figure.subplots(1, 3)
     for ax, (component, name) in zip(axes, [(0, "tangential force f_t (N)"), (1, "normal force f_n (N)"),

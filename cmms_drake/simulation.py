@@ -188,12 +188,9 @@ def _result(sim, plan, context, html_path):
     times = states.sample_times()
     bar_q = sim.model.bar.floating_positions_start()
     simulated = states.data()[bar_q + 4:bar_q + 7].T  # free body q = [quaternion, position]
-    path = plan.problem.dynamics.path
-    planned = []
-    for t in times:
-        s = float(np.clip(plan.s_trajectory.value(min(t, plan.traversal_time))[0, 0], 0.0, 1.0))
-        planned.append(plane_to_world(path.evaluate(s).p).translation())
-    planned = np.array(planned)
+    s = np.clip([plan.s_trajectory.value(min(t, plan.traversal_time))[0, 0] for t in times], 0.0, 1.0)
+    p = plan.problem.dynamics.path.evaluate_many(s).p
+    planned = np.column_stack([p[:, 0], np.zeros(len(p)), p[:, 1]])
     errors = np.linalg.norm(simulated - planned, axis=1)
     return SimulationResult(times, simulated, planned, torques.data().T, float(errors.max()),
                             float(errors[-1]), html_path)

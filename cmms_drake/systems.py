@@ -26,11 +26,8 @@ class HeldPlan:
 
     def __init__(self, plan):
         self.plan = plan
-        problem, c = plan.problem, plan.problem.dynamics.evaluate(1.0)
-        if plan.alpha is not None:
-            wrenches = plan.wrenches_at(c, 0.0, 0.0, plan.alpha.size - 1)
-        else:
-            wrenches = problem.lpp(regularized=True).least_internal_wrenches(c, 0.0, 0.0)
+        c = plan.problem.dynamics.evaluate(1.0)
+        wrenches = plan.wrenches_at(c, 0.0, 0.0, plan.sddot.size - 1)
         self.hold_torque = c.arm_torques(0.0, 0.0, wrenches).ravel()
         self.final_q = c.q.ravel()
 
