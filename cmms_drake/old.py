@@ -11,8 +11,9 @@ finds the largest min_r f_r (Alg. 4.3, acceleration) and the smallest
 max_r g_r (Alg. 4.4, deceleration) over alpha in [0, 1].
 
 The paper's candidate points are intersections of an increasing and a
-decreasing curve. This module takes every pairwise intersection of the
-2 x 12 limit curves in [0, 1] plus the ends 0 and 1 as candidates and
+decreasing curve. This module takes every pairwise intersection of the 2 n
+limit curves (n torque rows: 6 for two 3-joint arms, 12 in the paper's
+6-joint case) in [0, 1] plus the ends 0 and 1 as candidates and
 evaluates the exact admissible interval [g(alpha), f(alpha)] at each. That is
 a superset of the paper's candidates, so it covers what the text glosses over:
 a pole (rho_r = a0 + a1 alpha = 0) inside [0, 1], where the constraint becomes
