@@ -28,7 +28,7 @@ from cmms_drake.kinematics import JointPath
 from cmms_drake.model import (
     NUM_ARMS, PLANE_NORMAL, build_plant, grasp_offsets, plane_to_world, plane_vector_to_world,
     tip_to_bar)
-from cmms_drake.path import StraightLinePath, check_path_parameter
+from cmms_drake.path import ObjectPath, StraightLinePath, check_path_parameter
 
 #: Paper's axes (x, y, z) as world vectors, rows: z is out of the paper's page.
 PAPER_AXES_IN_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], PLANE_NORMAL])
@@ -112,6 +112,8 @@ class PathDynamics:
 
     def __init__(self, scenario, path=None):
         self.scenario = scenario
+        if path is not None and not isinstance(path, ObjectPath):
+            raise CmmsError(f"path must be a cmms_drake.ObjectPath, got {type(path).__name__}")
         self.path = path or StraightLinePath(scenario.path_start, scenario.path_end)
         self.model = build_plant(scenario)
         self.plant = self.model.plant

@@ -7,7 +7,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource, VectorLogSink
 
-from cmms_drake import StraightLinePath
+from cmms_drake import CmmsError, StraightLinePath
 from cmms_drake.systems import CmmsPlanner
 from conftest import plan_for, problem_for
 
@@ -89,3 +89,9 @@ def test_plans_along_a_path_given_on_the_input_port():
     pose = planner.GetOutputPort("desired_object_pose").Eval(context)
     s = logs["path_state"].data()[0, -1]
     np.testing.assert_allclose(pose.translation(), [0.35 + 0.1 * s, 0.0, 1.0 + 0.25 * s], atol=1e-9)
+
+
+def test_a_wrong_object_on_the_path_port_is_the_package_error():
+    planner = CmmsPlanner(problem_for("5.1").scenario, method="old", num_gridpoints=30)
+    with pytest.raises(CmmsError, match="path must be a cmms_drake.ObjectPath, got dict"):
+        run(planner, 0.01, {"start": (0.35, 1.0)})
