@@ -12,7 +12,6 @@ import os
 import sys
 import time
 
-from cmms_drake.bounds import CmmsProblem
 from cmms_drake.errors import CmmsError
 from cmms_drake.paper import TableRow, format_table, paper_plans, table_rows
 from cmms_drake.planning import plan

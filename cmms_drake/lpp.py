@@ -175,7 +175,6 @@ class LppProblem:
         self._cost = prog.AddLinearCost(np.zeros(cost_variables.size), 0.0, cost_variables)
         self.prog = prog
         self._solver = ClpSolver()
-        self._delta = 0.0
         #: Whatever last loaded its coefficients (planning stages share one program).
         self.loaded = None
 
@@ -185,7 +184,6 @@ class LppProblem:
         self._blocks[0].load(coefficients, 0.0)
         if self.interpolation:
             self._blocks[1].load(next_coefficients, 2.0 * delta)
-        self._delta = float(delta)
         self._line.evaluator().UpdateCoefficients(np.array([[2.0 * delta, 1.0]]), [-np.inf], [np.inf])
 
     def set_x(self, lower, upper=None):
@@ -216,15 +214,19 @@ class LppProblem:
         block = self._blocks[0]
         return status, _LazySolution(result, self.u, self.x, block.tau, block.F)
 
+    def _load_point(self, coefficients, x):
+        """A phase-plane point: coefficients at s, sdot^2 = x, no next-gridpoint row."""
+        self.set_stage(coefficients, coefficients)
+        self.set_x(x)
+        self.set_next_x(-np.inf, np.inf)
+
     def least_internal_wrenches(self, coefficients, x, u):
         """Wrenches (2, 6) at (sdot^2, sddot) = (x, u) minimizing sum |F_1 - F_2|.
 
         If u is (numerically) outside the admissible range at x it is clipped
         into it; None if x itself is inadmissible.
         """
-        self.set_stage(coefficients, coefficients)
-        self.set_x(x)
-        self.set_next_x(-np.inf, np.inf)
+        self._load_point(coefficients, x)
         wrenches = self._least_internal_at(u)
         if wrenches is None:
             status, high = self.extreme("u", +1)
@@ -247,9 +249,7 @@ class LppProblem:
 
     def solve(self, coefficients, sdot):
         """Minimum and maximum sddot at the phase-plane point (s, sdot) (eq. 10)."""
-        self.set_stage(coefficients, coefficients)
-        self.set_x(sdot ** 2)
-        self.set_next_x(-np.inf, np.inf)
+        self._load_point(coefficients, sdot ** 2)
         status, maximum = self.extreme("u", +1)
         if status != SolutionResult.kSolutionFound:
             return LppStatus(False, self.reason(), None, None)

@@ -13,7 +13,6 @@ from cmms_drake import old
 from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha
 from cmms_drake.dynamics import check_speed
 from cmms_drake.errors import CmmsError, InfeasibleError
-from cmms_drake.lpp import LppProblem
 from cmms_drake.reachability import reachability
 from cmms_drake.stages import LppStage, SplitStage
 from cmms_drake.switching import switching_integration

@@ -82,8 +82,7 @@ def joint_torques(plan):
 def end_effector_forces(plan):
     """Each arm's tangential and normal force and moment about the plane's normal (Figure 6b)."""
     times = np.linspace(0.0, plan.traversal_time, 300)
-    s = np.clip([plan.s_trajectory.value(t)[0, 0] for t in times], 0.0, 1.0)
-    frames = path_frame_matrices(plan.problem.dynamics.path.evaluate_many(s).dp)
+    frames = path_frame_matrices(plan.problem.dynamics.path.evaluate_many(plan.path_parameter(times)).dp)
     wrenches = np.array([plan.wrenches.value(t).reshape(2, 6) for t in times])
     resolved = np.einsum("mij,maj->mai", frames, wrenches)  # (M, arm, component)
     figure = Figure(figsize=(8, 3.4))

@@ -188,8 +188,7 @@ def _result(sim, plan, context, html_path):
     times = states.sample_times()
     bar_q = sim.model.bar.floating_positions_start()
     simulated = states.data()[bar_q + 4:bar_q + 7].T  # free body q = [quaternion, position]
-    s = np.clip([plan.s_trajectory.value(min(t, plan.traversal_time))[0, 0] for t in times], 0.0, 1.0)
-    p = plan.problem.dynamics.path.evaluate_many(s).p
+    p = plan.problem.dynamics.path.evaluate_many(plan.path_parameter(times)).p
     planned = np.column_stack([p[:, 0], np.zeros(len(p)), p[:, 1]])
     errors = np.linalg.norm(simulated - planned, axis=1)
     return SimulationResult(times, simulated, planned, torques.data().T, float(errors.max()),

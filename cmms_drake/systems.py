@@ -135,6 +135,6 @@ class CmmsPlanner(LeafSystem):
     def _calc_object_pose(self, context, output):
         held = self._held(context)
         t = held.clip(context.get_time())
-        s = float(np.clip(held.plan.s_trajectory.value(t)[0, 0], 0.0, 1.0))
+        s = float(held.plan.path_parameter(t)[0])
         point = held.plan.problem.dynamics.path.evaluate(s)
         output.set_value(plane_to_world(point.p, point.theta))

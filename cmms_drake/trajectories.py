@@ -76,6 +76,14 @@ class Plan:
     def s_trajectory(self):
         return PiecewisePolynomial.CubicHermite(self.times, self.gridpoints[None, :], self.sdot[None, :])
 
+    def path_parameter(self, times):
+        """s at ``times`` (M,), s; times are clipped to [0, traversal_time] and s to [0, 1]."""
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        if not np.all(np.isfinite(times)):
+            raise CmmsError(f"times must be finite seconds, got {times[~np.isfinite(times)][0]}")
+        times = np.clip(times, 0.0, self.traversal_time)
+        return np.clip([self.s_trajectory.value(t)[0, 0] for t in times], 0.0, 1.0)
+
     @functools.cached_property
     def _samples(self):
         """Samples of every stage, ends included (the stage's sddot holds up to its end):

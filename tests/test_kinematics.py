@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-from pydrake.multibody.math import SpatialVelocity
 
 from cmms_drake import UnreachableError, paper_scenario, CmmsProblem
 from cmms_drake.kinematics import ArmGeometry, inverse_kinematics

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pydrake.trajectories import PiecewisePolynomial
 
-from cmms_drake import CmmsError, InfeasibleError, paper_scenario
+from cmms_drake import CmmsError, InfeasibleError
 from cmms_drake.planning import plan
 from cmms_drake.verification import check_plan
 from conftest import plan_for, problem_for
@@ -143,3 +143,14 @@ def test_bad_plan_input(kwargs, message):
 def test_check_plan_needs_a_sample_count():
     with pytest.raises(CmmsError, match="resolution must be"):
         check_plan(plan_for("5.1", "old"), resolution=0)
+
+
+def test_path_parameter_follows_s_and_holds_the_ends():
+    plan_ = plan_for("5.1", "old")
+    T = plan_.traversal_time
+    times = np.linspace(0, T, 7)
+    np.testing.assert_allclose(plan_.path_parameter(times), [plan_.s_trajectory.value(t)[0, 0] for t in times],
+                               atol=1e-12)
+    np.testing.assert_allclose(plan_.path_parameter([-1.0, T + 1.0]), [0.0, 1.0], atol=1e-12)
+    with pytest.raises(CmmsError, match="times must be finite"):
+        plan_.path_parameter([0.1, float("nan")])
