@@ -12,7 +12,7 @@ import numpy as np
 
 from cmms_drake.dynamics import PathDynamics, check_speed
 from cmms_drake.errors import CmmsError, InfeasibleError
-from cmms_drake.lpp import LppProblem
+from cmms_drake.lpp import LppProblem, TorqueRatioProgram
 from cmms_drake.model import PLANE_NORMAL, plane_vector_to_world
 from cmms_drake.old import binding_rows, fixed_split_interval, load_split_rows, optimal_load_distribution
 from cmms_drake.path import check_path_parameter
@@ -89,20 +89,26 @@ class CmmsProblem:
         self._internal_bounds = (check_internal_bounds(internal_force_bounds)
                                  if internal_force_bounds is not None
                                  else scenario_internal_bounds(scenario))
-        self._lpp = {}
+        self._programs = {}
         self.internal_wrench = internal_wrench(scenario)
 
     def lpp(self, load_split=None, interpolation=False, regularized=False):
         """The :class:`~cmms_drake.lpp.LppProblem` for a load split (None: free),
         discretization and regularization, built on first use."""
-        key = (load_split, interpolation, regularized)
-        if key not in self._lpp:
+        return self._program((load_split, interpolation, regularized), LppProblem, load_split,
+                             interpolation=interpolation, regularized=regularized)
+
+    def torque_ratio_program(self, load_split=None):
+        """The :class:`~cmms_drake.lpp.TorqueRatioProgram` for a load split, built on first use."""
+        return self._program(("ratio", load_split), TorqueRatioProgram, load_split)
+
+    def _program(self, key, kind, load_split, **options):
+        if key not in self._programs:
             split = None if load_split is None else (load_split, self.internal_wrench)
-            self._lpp[key] = LppProblem(
-                self.scenario.torque_limits, self._internal_bounds,
-                soft_contact=self.scenario.contact == "soft", load_split=split,
-                interpolation=interpolation, regularized=regularized)
-        return self._lpp[key]
+            self._programs[key] = kind(self.scenario.torque_limits, self._internal_bounds,
+                                       soft_contact=self.scenario.contact == "soft",
+                                       load_split=split, **options)
+        return self._programs[key]
 
     def acceleration_bounds(self, s, sdot, method="lpp", alpha=None, coefficients=None):
         """The :class:`AccelerationBounds` at (s, sdot); see :func:`acceleration_bounds`."""

@@ -77,7 +77,7 @@ class LppStatus(NamedTuple):
 class _PointBlock:
     """Variables and rows (11)-(13) of one path point inside the program."""
 
-    def __init__(self, prog, limits, internal_bounds, soft_contact, load_split, name):
+    def __init__(self, prog, ux, limits, internal_bounds, soft_contact, load_split, name):
         self.tau = prog.NewContinuousVariables(_TAU, f"tau{name}")
         self.F = prog.NewContinuousVariables(_F, f"F{name}")
         self.torque_box = prog.AddBoundingBoxConstraint(-limits, limits, self.tau)
@@ -93,8 +93,10 @@ class _PointBlock:
                 self.internal = prog.AddLinearConstraint(
                     np.zeros((self.rows.size, _F)), self.lower, self.upper, self.F)
         self.split = load_split
-        self.dynamics = None  # added by LppProblem (needs sddot and sdot^2)
-        self.split_rows = None
+        self.dynamics = prog.AddLinearEqualityConstraint(
+            np.zeros((12, _TAU + _F + 2)), np.zeros(12), np.concatenate([self.tau, self.F, ux]))
+        self.split_rows = None if load_split is None else prog.AddLinearEqualityConstraint(
+            np.zeros((6, 8)), np.zeros(6), np.concatenate([self.F[:6], ux]))
 
     def load(self, c, u_shift):
         """Rows (11)-(12) for coefficients ``c`` at a point whose sddot is u and sdot^2 is x + u_shift u."""
@@ -155,13 +157,8 @@ class LppProblem:
         self._line = prog.AddLinearConstraint(np.array([[0.0, 1.0]]), [-np.inf], [np.inf], ux)
         self._blocks = []
         for name in ("", "_next")[:1 + bool(interpolation)]:
-            block = _PointBlock(prog, self._limits, internal_bounds, soft_contact, load_split, name)
-            block.dynamics = prog.AddLinearEqualityConstraint(
-                np.zeros((12, _TAU + _F + 2)), np.zeros(12), np.concatenate([block.tau, block.F, ux]))
-            if load_split is not None:
-                block.split_rows = prog.AddLinearEqualityConstraint(
-                    np.zeros((6, 8)), np.zeros(6), np.concatenate([block.F[:6], ux]))
-            self._blocks.append(block)
+            self._blocks.append(_PointBlock(prog, ux, self._limits, internal_bounds, soft_contact,
+                                            load_split, name))
         self.interpolation = bool(interpolation)
         cost_variables = ux
         if regularized:
@@ -221,20 +218,10 @@ class LppProblem:
         self.set_next_x(-np.inf, np.inf)
 
     def least_internal_wrenches(self, coefficients, x, u):
-        """Wrenches (2, 6) at (sdot^2, sddot) = (x, u) minimizing sum |F_1 - F_2|.
-
-        If u is (numerically) outside the admissible range at x it is clipped
-        into it; None if x itself is inadmissible.
-        """
+        """Wrenches (2, 6) at (sdot^2, sddot) = (x, u) minimizing sum |F_1 - F_2|, or None
+        if (x, u) is not admissible."""
         self._load_point(coefficients, x)
-        wrenches = self._least_internal_at(u)
-        if wrenches is None:
-            status, high = self.extreme("u", +1)
-            if status != SolutionResult.kSolutionFound:
-                return None
-            _, low = self.extreme("u", -1)
-            wrenches = self._least_internal_at(float(np.clip(u, low.sddot, high.sddot)))
-        return wrenches
+        return self._least_internal_at(u)
 
     def _least_internal_at(self, u):
         self._u_box.evaluator().set_bounds([u], [u])
@@ -270,3 +257,45 @@ class LppProblem:
             return ("the internal-force limits cannot hold the object: no end-effector wrenches "
                     "within them supply the required wrench P")
         return "the object's equation (6) has no solution"
+
+
+class TorqueRatioProgram:
+    """The least torque ratio at a point of a planned motion: an LP over the wrenches.
+
+    At s with sdot^2 = x and sddot = u given, it finds the torques and wrenches
+    of (11)-(12) (internal-force bounds and a load split as in
+    :class:`LppProblem`) that minimize r = max_j |tau_j| / tau_j^+; r <= 1
+    exactly where (x, u) is admissible (13).
+
+    Args:
+        torque_limits: shape (2, 3), N m; the other arguments as for :class:`LppProblem`.
+    """
+
+    def __init__(self, torque_limits, internal_bounds=None, soft_contact=False, load_split=None):
+        self._limits = np.asarray(torque_limits, dtype=float).ravel()
+        if load_split is not None:
+            load_split = (float(load_split[0]), np.asarray(load_split[1], dtype=float))
+        prog = MathematicalProgram()
+        ux = prog.NewContinuousVariables(2, "ux")
+        self._ux = prog.AddBoundingBoxConstraint(np.zeros(2), np.zeros(2), ux)
+        self._block = _PointBlock(prog, ux, np.full(_TAU, np.inf), internal_bounds, soft_contact,
+                                  load_split, "")
+        self._r = prog.NewContinuousVariables(1, "r")
+        scaled = np.hstack([np.eye(_TAU), -self._limits[:, None]])
+        for sign in (1.0, -1.0):  # +-tau_j - r tau_j^+ <= 0
+            prog.AddLinearConstraint(scaled * [[sign] * _TAU + [1.0]], np.full(_TAU, -np.inf),
+                                     np.zeros(_TAU), np.concatenate([self._block.tau, self._r]))
+        prog.AddLinearCost(np.ones(1), 0.0, self._r)
+        self.prog, self._solver = prog, ClpSolver()
+
+    def ratio(self, coefficients, x, u):
+        """(r, torques (2, 3) N m, wrenches (2, 6)) at sdot^2 = x (1/s^2), sddot = u (1/s^2);
+        None if no wrenches within the force constraints supply the object's motion."""
+        self._block.load(coefficients, 0.0)
+        self._ux.evaluator().set_bounds([u, x], [u, x])
+        result = self._solver.Solve(self.prog)
+        if result.get_solution_result() != SolutionResult.kSolutionFound:
+            return None
+        return (float(result.GetSolution(self._r)[0]),
+                result.GetSolution(self._block.tau).reshape(NUM_ARMS, NUM_JOINTS),
+                result.GetSolution(self._block.F).reshape(NUM_ARMS, 6))

@@ -41,7 +41,11 @@ class Plan:
         alpha: load share of arm 1 per stage, shape (N,) ("old", "fixed"), else None.
         switching_points: s where the profile switches from acceleration to braking.
         steps: phase-plane steps (stages for reachability, integration steps for switching).
-        compute_time: wall time of the planning, s.
+        compute_time: wall time of the planning (with its refinements), s.
+        refinements: how many times the planner halved stages whose torques passed
+            the limits between gridpoints (see ``torque_tolerance`` of :func:`~cmms_drake.planning.plan`).
+        torque_ratio: the largest least |tau| / limit at the samples it checked
+            (None if unchecked).
         times: t_i at the gridpoints, shape (N + 1,), s.
         profile: the integrator's :class:`~cmms_drake.reachability.Profile`
             (sdot^2 per gridpoint, and reachability's controllable sets).
@@ -67,6 +71,7 @@ class Plan:
         self.times = stage_times(profile.gridpoints, profile.x)
         self.traversal_time = float(self.times[-1])
         self.profile = profile
+        self.refinements, self.torque_ratio = 0, None
 
     def __repr__(self):
         return (f"Plan(case={self.scenario.case!r}, method={self.method!r}, integrator={self.integrator!r}, "
@@ -95,10 +100,43 @@ class Plan:
         dt = np.diff(self.times)
         counts = SAMPLES_PER_STAGE * np.maximum(1, np.ceil(dt / np.median(dt))).astype(int)
         stage = np.repeat(np.arange(dt.size), counts + 1)
-        local = np.concatenate([np.linspace(0.0, 1.0, n + 1) for n in counts]) * dt[stage]
+        return self._stage_samples(stage, np.concatenate([np.linspace(0.0, 1.0, n + 1) for n in counts]))
+
+    def _stage_samples(self, stage, fraction):
+        """times, s, sdot, sddot and stage (each (M,)) at ``fraction`` (M,) of the duration of ``stage`` (M,)."""
+        local = fraction * np.diff(self.times)[stage]
         u, sdot0 = self.sddot[stage], self.sdot[stage]
         s = np.clip(self.gridpoints[stage] + sdot0 * local + 0.5 * u * local ** 2, 0.0, 1.0)
         return self.times[stage] + local, s, np.maximum(sdot0 + u * local, 0.0), u, stage
+
+    def torque_ratios(self, fractions):
+        """The least max_j |tau_j| / limit_j at ``fractions`` (K,) of every stage's duration.
+
+        Split methods: the torques of the stage's alpha; LPP: the least over the
+        wrenches (:class:`~cmms_drake.lpp.TorqueRatioProgram`), inf where none exist.
+
+        Returns:
+            s (N K,), ratios (N K,), worst joint at each (N K,: arm * 3 + joint, from 0),
+            stage of each (N K,).
+        """
+        fractions = np.asarray(fractions, dtype=float)
+        stage = np.repeat(np.arange(self.sddot.size), fractions.size)
+        _, s, sdot, u, stage = self._stage_samples(stage, np.tile(fractions, self.sddot.size))
+        limits = self.scenario.torque_limits_array.ravel()
+        program = self.problem.torque_ratio_program() if self.alpha is None else None
+        ratios, joints = np.full(s.size, np.inf), np.zeros(s.size, dtype=int)
+        for k, c in enumerate(self.problem.dynamics.evaluate_many(s)):
+            if self.alpha is not None:
+                torques = c.arm_torques(sdot[k], u[k], self.wrenches_at(c, sdot[k], u[k], stage[k]))
+            else:
+                found = program.ratio(c, sdot[k] ** 2, u[k])
+                if found is None:
+                    continue
+                torques = found[1]
+            excess = np.abs(torques.ravel()) / limits
+            joints[k] = np.argmax(excess)
+            ratios[k] = excess[joints[k]]
+        return s, ratios, joints, stage
 
     @functools.cached_property
     def _sampled_dynamics(self):
@@ -118,7 +156,10 @@ class Plan:
         Split methods: F_1 = alpha P + eps_1, F_2 = (1 - alpha) P - eps_1 (eq. 29).
         LPP: F_1 = P / 2 + W, F_2 = P / 2 - W, with W = (F_1 - F_2) / 2 of the LP
         wrenches at the sample that have the least sum |F_1 - F_2|, so that the
-        bar is not squeezed harder than the limits require.
+        bar is not squeezed harder than the limits require. Where the sample
+        needs more than the limits (between gridpoints, within the planner's
+        ``torque_tolerance``), the wrenches that pass them least
+        (:class:`~cmms_drake.lpp.TorqueRatioProgram`).
         """
         P = coefficients.required_wrench(sdot, sddot)
         if self.alpha is not None:
@@ -127,7 +168,11 @@ class Plan:
             return np.array([alpha * P + eps, (1.0 - alpha) * P - eps])
         F = self.problem.lpp(regularized=True).least_internal_wrenches(coefficients, sdot ** 2, sddot)
         if F is None:
-            raise CmmsError(f"the plan leaves the admissible set at s = {coefficients.s:.6g}")
+            found = self.problem.torque_ratio_program().ratio(coefficients, sdot ** 2, sddot)
+            if found is None:
+                raise CmmsError(f"no wrenches within the force limits move the object as planned "
+                                f"at s = {coefficients.s:.6g}")
+            F = found[2]
         W = 0.5 * (F[0] - F[1])
         return np.array([0.5 * P + W, 0.5 * P - W])
 
