@@ -21,3 +21,30 @@ class InfeasibleError(CmmsError):
         super().__init__(message)
         self.s = s
         self.sdot = sdot
+
+
+class DiscretizationError(CmmsError):
+    """The planned motion passes a torque limit between gridpoints by more than the tolerance.
+
+    Attributes:
+        s: where it passes the limit most.
+        ratio: |tau| / limit there (> 1).
+    """
+
+    def __init__(self, message, s=None, ratio=None):
+        super().__init__(message)
+        self.s = s
+        self.ratio = ratio
+
+
+class SwitchingError(CmmsError):
+    """The switching-point integrator cannot join its curves into a profile (names s);
+    reachability handles such problems.
+
+    Attributes:
+        s: where the curves fail to meet.
+    """
+
+    def __init__(self, message, s=None):
+        super().__init__(message)
+        self.s = s

@@ -12,7 +12,7 @@ import numpy as np
 from cmms_drake import old
 from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha
 from cmms_drake.dynamics import check_speed
-from cmms_drake.errors import CmmsError, InfeasibleError
+from cmms_drake.errors import CmmsError, DiscretizationError, InfeasibleError
 from cmms_drake.reachability import reachability
 from cmms_drake.stages import LppStage, SplitStage
 from cmms_drake.switching import switching_integration
@@ -20,6 +20,11 @@ from cmms_drake.trajectories import Plan
 
 INTEGRATORS = ("reachability", "switching")
 DISCRETIZATIONS = ("collocation", "interpolation")
+#: Where in each stage (fractions of its duration) plan() checks the torques: interpolation
+#: holds the limits at both ends of a stage, collocation at its start; the switching
+#: integrator's Heun steps average the bounds of both ends, so neither end is held exactly.
+_CHECKED = {("reachability", "interpolation"): (0.5,), ("reachability", "collocation"): (0.5, 1.0),
+            ("switching", "collocation"): (0.0, 0.5, 1.0)}
 
 
 def check_gridpoints(num_gridpoints=None, gridpoints=None):
@@ -77,21 +82,33 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
             gridpoints: user-given gridpoints (strictly increasing, 0 to 1).
             discretization: "interpolation" (default for reachability, as in
                 Drake's Toppra: the constraints hold at both ends of each
-                stage) or "collocation" (only at its start: faster, and the
-                torques may pass the limits by O(1/N) between gridpoints; the
-                switching integrator always works this way).
+                stage) or "collocation" (only at its start: faster per stage,
+                but the torques pass the limits by O(1/N) between gridpoints,
+                so ``torque_tolerance`` refines it more; the switching integrator
+                always works this way).
             sdot_start, sdot_end: path speed at s = 0 and s = 1 (default 0: rest), 1/s.
             path: an :class:`~cmms_drake.path.ObjectPath` (default: the scenario's line).
             problem: a :class:`~cmms_drake.bounds.CmmsProblem` to reuse.
+            torque_tolerance: how far (relative, default 1e-2) the torques of
+                the planned motion may pass the limits between gridpoints, where
+                the stages do not constrain them. After planning, the least torque
+                ratio is checked in every stage (interpolation: its middle;
+                collocation: also its end; switching: also its start); stages
+                beyond the tolerance are halved and the path is planned again, up
+                to ``max_refinements`` (default 4) times. None skips the check.
 
     Returns:
-        :class:`~cmms_drake.trajectories.Plan`.
+        :class:`~cmms_drake.trajectories.Plan` (its ``refinements`` and
+        ``torque_ratio`` say what the check did and found).
 
     Raises:
         InfeasibleError: the path cannot be traversed within the limits.
+        DiscretizationError: the torques still pass the limits by more than
+            ``torque_tolerance`` after ``max_refinements`` refinements.
         CmmsError: bad input.
     """
-    accepted = {"alpha", "gridpoints", "discretization", "sdot_start", "sdot_end", "path", "problem"}
+    accepted = {"alpha", "gridpoints", "discretization", "sdot_start", "sdot_end", "path", "problem",
+                "torque_tolerance", "max_refinements"}
     unknown = sorted(set(options) - accepted)
     if unknown:
         raise CmmsError(f"unknown plan option(s) {unknown}; accepted: {sorted(accepted)}")
@@ -114,15 +131,69 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
     x_start = check_speed(options.get("sdot_start", 0.0)) ** 2
     x_end = check_speed(options.get("sdot_end", 0.0)) ** 2
     gridpoints = check_gridpoints(num_gridpoints, options.get("gridpoints"))
+    tolerance = _check_tolerance(options.get("torque_tolerance", 1e-2))
+    max_refinements = _check_count(options.get("max_refinements", 4))
     started = time.perf_counter()
     problem = options.get("problem") or CmmsProblem(scenario, options.get("path"))
-    try:
-        profile, switching_points, steps = _profile(
-            problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end)
-    except InfeasibleError as error:
-        raise first_infeasible(problem, method, gridpoints, alpha) or error
-    compute_time = time.perf_counter() - started
-    return Plan(problem, method, integrator, profile, switching_points, steps, compute_time)
+    for refinement in range(max_refinements + 1):
+        try:
+            profile, switching_points, steps = _profile(
+                problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end)
+        except InfeasibleError as error:
+            raise first_infeasible(problem, method, gridpoints, alpha) or error
+        result = Plan(problem, method, integrator, profile, switching_points, steps, 0.0)
+        if tolerance is None:
+            break
+        excess = _Excess(*result.torque_ratios(_CHECKED[integrator, discretization]))
+        result.refinements, result.torque_ratio = refinement, excess.ratio
+        if not excess.stages[excess.over(tolerance)].size:
+            break
+        if refinement == max_refinements:
+            raise excess.error(tolerance, max_refinements)
+        gridpoints = _halved(gridpoints, excess.stages[excess.over(tolerance)])
+    result.compute_time = time.perf_counter() - started
+    return result
+
+
+def _check_tolerance(tolerance):
+    if tolerance is None:
+        return None
+    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float, np.floating, np.integer)) \
+            or not 0.0 <= tolerance < np.inf:
+        raise CmmsError(f"torque_tolerance must be a finite number >= 0 (relative) or None, got {tolerance!r}")
+    return float(tolerance)
+
+
+def _check_count(count):
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 0:
+        raise CmmsError(f"max_refinements must be a whole number >= 0, got {count!r}")
+    return int(count)
+
+
+class _Excess:
+    """The least torque ratios at the checked samples of a plan (see :meth:`Plan.torque_ratios`)."""
+
+    def __init__(self, s, ratios, joints, stages):
+        self.s, self.ratios, self.joints, self.stages = s, ratios, joints, stages
+        self.ratio = float(ratios.max())
+
+    def over(self, tolerance):
+        return self.ratios > 1.0 + tolerance
+
+    def error(self, tolerance, refinements):
+        k = int(np.argmax(self.ratios))
+        arm, joint = divmod(int(self.joints[k]), 3)
+        return DiscretizationError(
+            f"after {refinements} refinement(s) the planned motion still needs {self.ratios[k]:.6g} times "
+            f"the torque limit of arm {arm + 1} joint {joint + 1} at s = {self.s[k]:.6g}, between "
+            f"gridpoints (torque_tolerance {tolerance:g}): use more gridpoints, the interpolation "
+            "discretization, or a larger max_refinements or torque_tolerance", float(self.s[k]), self.ratios[k])
+
+
+def _halved(gridpoints, stages):
+    """``gridpoints`` with the midpoint of each of ``stages`` inserted."""
+    stages = np.unique(stages)
+    return np.sort(np.concatenate([gridpoints, 0.5 * (gridpoints[stages] + gridpoints[stages + 1])]))
 
 
 def _profile(problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end):

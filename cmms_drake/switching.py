@@ -12,13 +12,19 @@ stages as reachability (LPP or OLD), queried without a next-stage constraint.
 
 This suits MVCs where the admissible sddot pinches to a point, as torque and
 force limits make them. A profile here never slides along the MVC (as along a
-pure velocity limit); use reachability for such problems.
+pure velocity limit), and it assumes the admissible speeds at each s fill
+[0, MVC]: where they have a gap (an inadmissible island below the MVC, as OLD's
+union over alpha can make), the curves cannot be joined and it raises
+:class:`~cmms_drake.errors.SwitchingError`. Use reachability for such problems.
 """
 
 import numpy as np
 
-from cmms_drake.errors import InfeasibleError
+from cmms_drake.errors import InfeasibleError, SwitchingError
 from cmms_drake.reachability import Profile
+
+#: Junction sddot may leave the admissible range by this fraction of its width (Heun's error).
+_JUNCTION_SLACK = 1e-2
 
 
 class _Integrator:
@@ -93,7 +99,11 @@ def _meet(integrator, x_start, x_end, N):
     while forward.i < backward.i and (forward.advance() | (forward.i < backward.i and backward.advance())):
         pass
     if forward.on_mvc or backward.on_mvc:
+        # One ran into the MVC: the backward curve goes on to the start, the forward one
+        # until it crosses the backward curve or runs into the MVC too.
         while backward.advance():
+            pass
+        while forward.advance() and forward.x < backward.points.get(forward.i, np.inf):
             pass
         return forward, backward
     m = forward.i
@@ -107,11 +117,32 @@ def _meet(integrator, x_start, x_end, N):
 
 
 def _lowest(curves, N):
-    profile = np.full(N + 1, np.inf)
-    for points in curves:
+    """The lowest x (N + 1,) of ``curves`` at each gridpoint and the index of the curve giving it."""
+    profile, source = np.full(N + 1, np.inf), np.full(N + 1, -1)
+    for k, points in enumerate(curves):
         for i, x in points.items():
-            profile[i] = min(profile[i], x)
-    return profile
+            if x < profile[i]:
+                profile[i], source[i] = x, k
+    return profile, source
+
+
+def _check_junctions(integrator, x, u, source):
+    """Where the profile passes from one curve to another, its sddot must be admissible.
+
+    Raises:
+        SwitchingError: at the first junction where it is not (by more than 1% of the
+            admissible range): the curves do not meet there.
+    """
+    s = integrator.s
+    for i in np.flatnonzero(source[1:] != source[:-1]):
+        step = integrator.stages[i].u_bounds(max(x[i], 0.0))
+        slack = 0.0 if step is None else _JUNCTION_SLACK * (step.u_max - step.u_min) + 1e-9
+        if step is None or not step.u_min - slack <= u[i] <= step.u_max + slack:
+            raise SwitchingError(
+                f"the switching integrator's curves do not meet between s = {s[i]:.6g} and "
+                f"{s[i + 1]:.6g} (path acceleration {u[i]:.6g} 1/s^2 there is not admissible): "
+                "the admissible speeds there are not an interval below the maximum-velocity "
+                "curve; use integrator='reachability'", float(s[i]))
 
 
 def _switch_point(integrator, after, N):
@@ -152,18 +183,18 @@ def switching_integration(stages, gridpoints, x_start=0.0, x_end=0.0):
     while on_mvc and reached < N:
         switch = _switch_point(integrator, reached, N)
         if switch is None:
-            raise InfeasibleError(f"no switching point on the maximum-velocity curve after s = {s[reached]:.6g}",
-                                  float(s[reached]), None)
+            raise SwitchingError(f"no switching point on the maximum-velocity curve after s = {s[reached]:.6g}: "
+                                 "use integrator='reachability'", float(s[reached]))
         start, x0 = switch
-        current = _lowest(forwards, N)
+        current, _ = _lowest(forwards, N)
         decel, _ = integrator.curve(start, x0, -1, lambda i, x: x >= current[i])
         backwards.append(decel)
         below = lambda i, x: i in backward.points and x >= backward.points[i]
         forward, on_mvc = integrator.curve(start, x0, +1, below)
         forwards.append(forward)
         reached = max(forward)
-    accelerating, braking = _lowest(forwards, N), _lowest(backwards, N)
-    x = np.minimum(accelerating, braking)
+    (accelerating, _), (braking, _) = _lowest(forwards, N), _lowest(backwards, N)
+    x, source = _lowest(forwards + backwards, N)
     if not np.all(np.isfinite(x)):
         i = int(np.argmax(~np.isfinite(x)))
         raise InfeasibleError(f"the integration curves do not cover the path at s = {s[i]:.6g}",
@@ -172,6 +203,7 @@ def switching_integration(stages, gridpoints, x_start=0.0, x_end=0.0):
         raise InfeasibleError(f"the start speed sdot^2 = {x_start:.6g} cannot brake to the end speed",
                               float(s[0]), float(np.sqrt(x_start)))
     u = np.diff(x) / (2.0 * np.diff(s))
+    _check_junctions(integrator, x, u, source)
     profile = Profile(s, x, u, _alphas(stages, x, u), None)
     return profile, np.array(_crossings(accelerating, braking, s)), integrator.steps
 

@@ -132,6 +132,9 @@ def test_weak_arms_are_infeasible_at_the_first_such_s():
     ({"sdot_start": -1.0}, "sdot must be finite and >= 0"),
     ({"speed": 1.0}, "unknown plan option"),
     ({"num_gridpoints": 2}, "use at least 3 gridpoints"),
+    ({"torque_tolerance": -0.1}, "torque_tolerance must be a finite number >= 0"),
+    ({"torque_tolerance": "1%"}, "torque_tolerance must be"),
+    ({"max_refinements": 1.5}, "max_refinements must be a whole number >= 0"),
 ])
 def test_bad_plan_input(kwargs, message):
     scenario = problem_for("5.1").scenario

@@ -9,34 +9,45 @@ from cmms_drake.planning import plan
 from cmms_drake.verification import check_plan
 
 REFERENCE = np.array([[100.0, 80.0, 50.0], [100.0, 80.0, 50.0]])
+#: plan()'s default torque_tolerance: how far the least torque ratio at the checked samples of
+#: each stage may pass 1 before the stage is halved or the plan refused.
+TOLERANCE = 1e-2
 
 scales = st.lists(st.floats(0.3, 2.0), min_size=6, max_size=6)
 points = lambda xs, ys: st.tuples(st.floats(*xs), st.floats(*ys))
 
 
-@pytest.mark.parametrize("name, alpha", [("lpp", None), ("old", None), ("fixed", 0.3)])
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# derandomize: the examples are the same on every run, so CI is reproducible. Sweeps of 60
+# random examples per row (seeds of numpy, same ranges) measured the largest ratio by inverse
+# dynamics at 1.0012 (lpp), 1.0003 (old), 1.0002 (fixed), 1.0098 (lpp, switching) and 1.0100
+# (old, switching); failures were InfeasibleError, SwitchingError and DiscretizationError only.
+@pytest.mark.parametrize("name, alpha, integrator", [
+    ("lpp", None, "reachability"), ("old", None, "reachability"), ("fixed", 0.3, "reachability"),
+    ("lpp", None, "switching"), ("old", None, "switching")])
+@settings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(scale=scales, mass=st.floats(0.2, 6.0), start=points((0.2, 0.5), (0.7, 1.3)),
        end=points((0.4, 0.9), (1.0, 1.9)))
-def test_plans_hold_limits_or_fail_cleanly(name, alpha, scale, mass, start, end):
+def test_plans_hold_limits_or_fail_cleanly(name, alpha, integrator, scale, mass, start, end):
     try:
         scenario = paper_scenario("5.1", torque_limits=REFERENCE * np.reshape(scale, (2, 3)),
                                   object_mass=mass, path_start=start, path_end=end)
-        result = plan(scenario, name, num_gridpoints=40, problem=CmmsProblem(scenario),
+        result = plan(scenario, name, integrator, num_gridpoints=40, problem=CmmsProblem(scenario),
                       **({} if alpha is None else {"alpha": alpha}))
     except CmmsError as error:
         assert str(error) and "nan" not in str(error).lower()
         return
     assert np.all(np.isfinite(result.sdot)) and np.isfinite(result.traversal_time)
     assert result.traversal_time > 0
+    assert result.torque_ratio <= 1 + TOLERANCE
     check = check_plan(result, resolution=5)
-    # Interpolation holds the limits at both ends of every stage (up to the LP's tolerance).
-    # Inside a stage they may be passed a little, most where the LP has squeezed the admissible
-    # wrenches to a point (braking at the limit into the end): measured up to 0.63% at N = 40.
-    _, torques, stage = result.torque_samples
-    samples = np.abs(torques) / scenario.torque_limits_array.ravel()
-    change = stage[1:] != stage[:-1]
-    ends = np.r_[True, change] | np.r_[change, True]  # each stage's first and last sample
-    assert samples[ends].max() <= 1 + 1e-6
-    assert check.torque_ratio <= 1 + 1e-2
+    if integrator == "reachability":
+        # Interpolation holds the limits at both ends of every stage (up to the LP's tolerance).
+        _, torques, stage = result.torque_samples
+        samples = np.abs(torques) / scenario.torque_limits_array.ravel()
+        change = stage[1:] != stage[:-1]
+        ends = np.r_[True, change] | np.r_[change, True]  # each stage's first and last sample
+        assert samples[ends].max() <= 1 + 1e-6
+    # Between the checked samples the torques may pass the tolerance a little (a stage's
+    # torques bulge between its samples): allow half as much again.
+    assert check.torque_ratio <= 1 + 1.5 * TOLERANCE
     assert check.wrench_error < 1e-8

@@ -1,0 +1,75 @@
+"""Torques between gridpoints: the least-torque-ratio LP, plan()'s refinement, and the
+switching integrator's junctions, on a short steep path with uneven torque limits where
+a coarse grid passes the limits between gridpoints."""
+
+import numpy as np
+import pytest
+
+from cmms_drake import DiscretizationError
+from cmms_drake.planning import plan
+from cmms_drake.verification import check_plan
+from conftest import problem_for
+
+#: Found by the property test: arm 1 joint 2 and arm 2 joint 1 are weak (40, 100 Nm).
+UNEVEN = dict(torque_limits=((200.0, 40.0, 50.0), (100.0, 160.0, 50.0)), object_mass=1.0,
+              path_start=(0.5, 1.0), path_end=(0.875, 1.75))
+
+
+def uneven_plan(**options):
+    problem = problem_for("5.1", **UNEVEN)
+    return plan(problem.scenario, num_gridpoints=40, problem=problem, **options)
+
+
+@pytest.mark.parametrize("s, sdot", [(0.1, 0.0), (0.5, 3.0), (0.9, 4.5)])
+def test_torque_ratio_is_one_exactly_at_the_lpp_bounds(problem_52, s, sdot):
+    c = problem_52.dynamics.evaluate(s)
+    bounds = problem_52.acceleration_bounds(s, sdot, "lpp")
+    program = problem_52.torque_ratio_program()
+    width = bounds.sddot_max - bounds.sddot_min
+    limits = problem_52.scenario.torque_limits_array
+    for u, inside in ((bounds.sddot_min, 0), (bounds.sddot_max, 0), (bounds.sddot_min + width / 2, -1),
+                      (bounds.sddot_max + 0.05 * width, +1), (bounds.sddot_min - 0.05 * width, +1)):
+        ratio, torques, wrenches = program.ratio(c, sdot ** 2, u)
+        assert np.sign(round(ratio - 1.0, 6)) == inside, (u, ratio)
+        # Its torques and wrenches satisfy the arms' equations (5) and give the ratio.
+        np.testing.assert_allclose(torques, c.arm_torques(sdot, u, wrenches), atol=1e-6)
+        assert np.abs(torques / limits).max() == pytest.approx(ratio, rel=1e-6)
+        np.testing.assert_allclose(wrenches.sum(axis=0), c.required_wrench(sdot, u), atol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["lpp", "old"])
+def test_refinement_halves_the_stages_that_pass_the_limits(method):
+    coarse = uneven_plan(method=method, discretization="collocation", torque_tolerance=None)
+    assert check_plan(coarse).torque_ratio > 1.2  # collocation at 40 gridpoints: far over
+    refined = uneven_plan(method=method, discretization="collocation", torque_tolerance=0.05,
+                          max_refinements=8)
+    assert refined.refinements >= 1 and refined.torque_ratio <= 1.05
+    assert set(np.linspace(0, 1, 40)) <= set(refined.gridpoints) and refined.gridpoints.size > 40
+    # Inverse dynamics along the refined plan agrees (the check samples the middle and end).
+    assert check_plan(refined).torque_ratio <= 1.05 + 0.02
+    assert refined.traversal_time > coarse.traversal_time * 0.99
+
+
+def test_a_plan_past_the_tolerance_is_an_error_naming_where():
+    with pytest.raises(DiscretizationError, match=r"needs 1\.\d+ times the torque limit of arm \d joint \d "
+                                                  r"at s = [\d.]+, between gridpoints") as info:
+        uneven_plan(method="old", discretization="collocation", max_refinements=0)
+    assert 0.0 <= info.value.s <= 1.0 and info.value.ratio > 1.01
+
+
+def test_interpolation_needs_no_refinement_and_lpp_wrenches_stay_within_limits():
+    # Interpolation holds both ends of a stage. Where the motion needs a little more than the
+    # limits inside a stage, the plan's LPP wrenches are those passing them least: before they
+    # were, this plan passed a limit by 2 % (least-internal wrenches of a clipped sddot).
+    result = uneven_plan(method="lpp")
+    assert result.refinements == 0 and 1.0 < result.torque_ratio <= 1.01
+    assert check_plan(result).torque_ratio <= 1.005
+
+
+def test_switching_curves_meet_when_the_backward_one_reaches_the_mvc_first():
+    # The backward curve from the end runs into the MVC before meeting the forward curve:
+    # the forward curve must go on to the MVC and a switching point, not stop where they pass.
+    switch = uneven_plan(method="old", integrator="switching", torque_tolerance=None)
+    reach = uneven_plan(method="old", discretization="collocation", torque_tolerance=None)
+    assert switch.traversal_time == pytest.approx(reach.traversal_time, rel=1e-2)
+    assert np.all(np.abs(switch.sddot) < 100.0)
