@@ -18,9 +18,13 @@ from cmms_drake import CmmsProblem, paper_scenario
 from cmms_drake.drake_toppra import DrakeToppraBaseline
 from cmms_drake.planning import plan
 
+#: With plan()'s torque check between gridpoints (the default) and, to show its cost, without
+#: (Drake's Toppra has none).
 PLANNERS = [
-    ("lpp", "reachability", {}), ("lpp", "switching", {}),
-    ("old", "reachability", {}), ("old", "switching", {}),
+    ("lpp", "reachability", {}), ("lpp", "reachability", {"torque_tolerance": None}),
+    ("lpp", "switching", {}),
+    ("old", "reachability", {}), ("old", "reachability", {"torque_tolerance": None}),
+    ("old", "switching", {}),
     ("fixed", "reachability", {"alpha": 0.0}),
 ]
 
@@ -58,16 +62,16 @@ def main():
     drake = DrakeToppraBaseline(problem.scenario, 0, problem)
     point_times(problem, args.repeats)
     print(f"case {args.case}, median of {args.repeats} runs; ratio = time / Drake Toppra (alpha = 0)")
-    print(f"{'N':>5} {'planner':<22} {'median ms':>10} {'ratio':>7} {'ms per stage':>13}")
+    print(f"{'N':>5} {'planner':<32} {'median ms':>10} {'ratio':>7} {'ms per stage':>13}")
     for N in args.sizes:
         grid = np.linspace(0.0, 1.0, N)
         reference = median_time(lambda: drake.solve(grid), args.repeats)
-        print(f"{N:5d} {'drake toppra':<22} {1e3 * reference:10.2f} {1.0:7.2f} {1e3 * reference / (N - 1):13.3f}")
+        print(f"{N:5d} {'drake toppra':<32} {1e3 * reference:10.2f} {1.0:7.2f} {1e3 * reference / (N - 1):13.3f}")
         for method, integrator, options in PLANNERS:
             elapsed = median_time(lambda: plan(problem.scenario, method, integrator, gridpoints=grid,
                                                problem=problem, **options), args.repeats)
-            name = f"{method} {integrator}"
-            print(f"{N:5d} {name:<22} {1e3 * elapsed:10.2f} {elapsed / reference:7.2f} "
+            name = f"{method} {integrator}" + (" unchecked" if "torque_tolerance" in options else "")
+            print(f"{N:5d} {name:<32} {1e3 * elapsed:10.2f} {elapsed / reference:7.2f} "
                   f"{1e3 * elapsed / (N - 1):13.3f}", flush=True)
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from cmms_drake import old
 from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha
 from cmms_drake.dynamics import check_speed
-from cmms_drake.errors import CmmsError, DiscretizationError, InfeasibleError
+from cmms_drake.errors import CmmsError, DiscretizationError, InfeasibleError, SwitchingError
 from cmms_drake.reachability import reachability
 from cmms_drake.stages import LppStage, SplitStage
 from cmms_drake.switching import switching_integration
@@ -105,6 +105,8 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         InfeasibleError: the path cannot be traversed within the limits.
         DiscretizationError: the torques still pass the limits by more than
             ``torque_tolerance`` after ``max_refinements`` refinements.
+        SwitchingError: the switching integrator cannot join its curves (where
+            reachability finds the problem infeasible, InfeasibleError instead).
         CmmsError: bad input.
     """
     accepted = {"alpha", "gridpoints", "discretization", "sdot_start", "sdot_end", "path", "problem",
@@ -141,6 +143,9 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
                 problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end)
         except InfeasibleError as error:
             raise first_infeasible(problem, method, gridpoints, alpha) or error
+        except SwitchingError:
+            _raise_if_infeasible(problem, method, gridpoints, alpha, x_start, x_end)
+            raise
         result = Plan(problem, method, integrator, profile, switching_points, steps, 0.0)
         if tolerance is None:
             break
@@ -153,6 +158,14 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         gridpoints = _halved(gridpoints, excess.stages[excess.over(tolerance)])
     result.compute_time = time.perf_counter() - started
     return result
+
+
+def _raise_if_infeasible(problem, method, gridpoints, alpha, x_start, x_end):
+    """Where the switching integrator fails, reachability tells whether the problem is infeasible."""
+    try:
+        _profile(problem, method, "reachability", gridpoints, "collocation", alpha, x_start, x_end)
+    except InfeasibleError as error:
+        raise first_infeasible(problem, method, gridpoints, alpha) or error from None
 
 
 def _check_tolerance(tolerance):

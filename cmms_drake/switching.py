@@ -105,6 +105,8 @@ def _meet(integrator, x_start, x_end, N):
             pass
         while forward.advance() and forward.x < backward.points.get(forward.i, np.inf):
             pass
+        if any(x >= backward.points.get(i, np.inf) for i, x in forward.points.items()):
+            forward.on_mvc = False  # it crossed the backward curve before the MVC: they meet
         return forward, backward
     m = forward.i
     if forward.points[m] <= backward.points[m]:

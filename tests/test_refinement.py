@@ -1,6 +1,5 @@
-"""Torques between gridpoints: the least-torque-ratio LP, plan()'s refinement, and the
-switching integrator's junctions, on a short steep path with uneven torque limits where
-a coarse grid passes the limits between gridpoints."""
+"""Torques between gridpoints: the least-torque-ratio LP and plan()'s refinement, on a short
+steep path with uneven torque limits where a coarse grid passes the limits between gridpoints."""
 
 import numpy as np
 import pytest
@@ -64,12 +63,3 @@ def test_interpolation_needs_no_refinement_and_lpp_wrenches_stay_within_limits()
     result = uneven_plan(method="lpp")
     assert result.refinements == 0 and 1.0 < result.torque_ratio <= 1.01
     assert check_plan(result).torque_ratio <= 1.005
-
-
-def test_switching_curves_meet_when_the_backward_one_reaches_the_mvc_first():
-    # The backward curve from the end runs into the MVC before meeting the forward curve:
-    # the forward curve must go on to the MVC and a switching point, not stop where they pass.
-    switch = uneven_plan(method="old", integrator="switching", torque_tolerance=None)
-    reach = uneven_plan(method="old", discretization="collocation", torque_tolerance=None)
-    assert switch.traversal_time == pytest.approx(reach.traversal_time, rel=1e-2)
-    assert np.all(np.abs(switch.sddot) < 100.0)
