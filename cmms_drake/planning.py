@@ -21,10 +21,11 @@ from cmms_drake.trajectories import Plan
 INTEGRATORS = ("reachability", "switching")
 DISCRETIZATIONS = ("collocation", "interpolation")
 #: Where in each stage (fractions of its duration) plan() checks the torques: interpolation
-#: holds the limits at both ends of a stage, collocation at its start; the switching
-#: integrator's Heun steps average the bounds of both ends, so neither end is held exactly.
-_CHECKED = {("reachability", "interpolation"): (0.5,), ("reachability", "collocation"): (0.5, 1.0),
-            ("switching", "collocation"): (0.0, 0.5, 1.0)}
+#: holds the limits at both ends of a stage, so its middle bulges most; collocation holds them
+#: at its start, so its end drifts most; the switching integrator's Heun steps average the
+#: bounds of both ends, so neither end is held exactly.
+_CHECKED = {("reachability", "interpolation"): (0.5,), ("reachability", "collocation"): (1.0,),
+            ("switching", "collocation"): (0.0, 1.0)}
 
 
 def check_gridpoints(num_gridpoints=None, gridpoints=None):
@@ -93,7 +94,7 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
                 the planned motion may pass the limits between gridpoints, where
                 the stages do not constrain them. After planning, the least torque
                 ratio is checked in every stage (interpolation: its middle;
-                collocation: also its end; switching: also its start); stages
+                collocation: its end; switching: both ends); stages
                 beyond the tolerance are halved and the path is planned again, up
                 to ``max_refinements`` (default 4) times. None skips the check.
 

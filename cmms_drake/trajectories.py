@@ -107,7 +107,10 @@ class Plan:
         local = fraction * np.diff(self.times)[stage]
         u, sdot0 = self.sddot[stage], self.sdot[stage]
         s = np.clip(self.gridpoints[stage] + sdot0 * local + 0.5 * u * local ** 2, 0.0, 1.0)
-        return self.times[stage] + local, s, np.maximum(sdot0 + u * local, 0.0), u, stage
+        sdot = np.maximum(sdot0 + u * local, 0.0)
+        end = fraction == 1.0  # exactly the next gridpoint
+        s[end], sdot[end] = self.gridpoints[stage[end] + 1], self.sdot[stage[end] + 1]
+        return self.times[stage] + local, s, sdot, u, stage
 
     def torque_ratios(self, fractions):
         """The least max_j |tau_j| / limit_j at ``fractions`` (K,) of every stage's duration.
@@ -125,7 +128,9 @@ class Plan:
         limits = self.scenario.torque_limits_array.ravel()
         program = self.problem.torque_ratio_program() if self.alpha is None else None
         ratios, joints = np.full(s.size, np.inf), np.zeros(s.size, dtype=int)
-        for k, c in enumerate(self.problem.dynamics.evaluate_many(s)):
+        points, index = np.unique(s, return_inverse=True)  # a stage's end is the next one's start
+        coefficients = self.problem.dynamics.evaluate_many(points)
+        for k, c in enumerate(coefficients[i] for i in index):
             if self.alpha is not None:
                 torques = c.arm_torques(sdot[k], u[k], self.wrenches_at(c, sdot[k], u[k], stage[k]))
             else:
