@@ -197,10 +197,11 @@ class _Excess:
     def error(self, tolerance, refinements):
         k = int(np.argmax(self.ratios))
         arm, joint = divmod(int(self.joints[k]), 3)
+        needs = (f"needs {self.ratios[k]:.6g} times the torque limit of arm {arm + 1} joint {joint + 1}"
+                 if np.isfinite(self.ratios[k]) else "needs wrenches beyond the internal-force limits")
         return DiscretizationError(
-            f"after {refinements} refinement(s) the planned motion still needs {self.ratios[k]:.6g} times "
-            f"the torque limit of arm {arm + 1} joint {joint + 1} at s = {self.s[k]:.6g}, between "
-            f"gridpoints (torque_tolerance {tolerance:g}): use more gridpoints, the interpolation "
+            f"after {refinements} refinement(s) the planned motion still {needs} at s = {self.s[k]:.6g}, "
+            f"between gridpoints (torque_tolerance {tolerance:g}): use more gridpoints, the interpolation "
             "discretization, or a larger max_refinements or torque_tolerance", float(self.s[k]), self.ratios[k])
 
 
