@@ -129,22 +129,26 @@ def _lowest(curves, N):
 
 
 def _check_junctions(integrator, x, u, source):
-    """Where the profile passes from one curve to another, its sddot must be admissible.
+    """Where the profile passes from one curve to another, its sddot must be admissible, as far
+    as a Heun step's is: within the bounds at the stage's two ends (the step averages them).
 
     Raises:
-        SwitchingError: at the first junction where it is not (by more than 1% of the
-            admissible range): the curves do not meet there.
+        SwitchingError: at the first junction where it is not (by more than 1% of that
+            range): the curves do not meet there.
     """
     s = integrator.s
     for i in np.flatnonzero(source[1:] != source[:-1]):
-        step = integrator.stages[i].u_bounds(max(x[i], 0.0))
-        slack = 0.0 if step is None else _JUNCTION_SLACK * (step.u_max - step.u_min) + 1e-9
-        if step is None or not step.u_min - slack <= u[i] <= step.u_max + slack:
-            raise SwitchingError(
-                f"the switching integrator's curves do not meet between s = {s[i]:.6g} and "
-                f"{s[i + 1]:.6g} (path acceleration {u[i]:.6g} 1/s^2 there is not admissible): "
-                "the admissible speeds there are not an interval below the maximum-velocity "
-                "curve; use integrator='reachability'", float(s[i]))
+        ends = [integrator.stages[j].u_bounds(max(x[j], 0.0)) for j in (i, i + 1)]
+        if None not in ends:
+            low, high = min(e.u_min for e in ends), max(e.u_max for e in ends)
+            slack = _JUNCTION_SLACK * (high - low) + 1e-9
+            if low - slack <= u[i] <= high + slack:
+                continue
+        raise SwitchingError(
+            f"the switching integrator's curves do not meet between s = {s[i]:.6g} and "
+            f"{s[i + 1]:.6g} (path acceleration {u[i]:.6g} 1/s^2 there is not admissible): "
+            "the admissible speeds there are not an interval below the maximum-velocity "
+            "curve; use integrator='reachability'", float(s[i]))
 
 
 def _switch_point(integrator, after, N):

@@ -4,8 +4,9 @@ meet only after one of them reaches the MVC, and infeasibility it cannot prove a
 import numpy as np
 import pytest
 
-from cmms_drake import InfeasibleError
-from cmms_drake.planning import plan
+from cmms_drake import InfeasibleError, SwitchingError
+from cmms_drake.planning import build_stages, plan
+from cmms_drake.switching import _Integrator, _check_junctions
 from conftest import problem_for
 from test_refinement import UNEVEN
 
@@ -38,3 +39,16 @@ def test_switching_reports_infeasibility_where_reachability_proves_it():
     with pytest.raises(InfeasibleError, match=r"at s = 0\.30769") as info:
         plan(problem.scenario, "old", "switching", num_gridpoints=40, problem=problem)
     assert info.value.s == pytest.approx(0.307692, abs=1e-5)
+
+
+def test_a_junction_whose_acceleration_no_stage_admits_is_refused():
+    reach = both_integrators(CROSSING)[1]
+    grid = reach.gridpoints
+    integrator = _Integrator(build_stages(reach.problem, "old", grid, "collocation"), grid)
+    x = reach.sdot ** 2
+    source = np.zeros(grid.size, dtype=int)
+    source[20:] = 1  # a junction between gridpoints 19 and 20 ...
+    _check_junctions(integrator, x, np.diff(x) / (2 * np.diff(grid)), source)  # ... that is admissible
+    x[20] = 0.9 * integrator.mvc(20)  # ... and one that jumps up to near the MVC
+    with pytest.raises(SwitchingError, match=r"curves do not meet between s = 0\.487"):
+        _check_junctions(integrator, x, np.diff(x) / (2 * np.diff(grid)), source)
