@@ -114,7 +114,9 @@ def run(args):
         writer = csv.writer(stream)
         writer.writerow(TableRow._fields)
         writer.writerows(rows)
-    print(f"wrote {path} and the figures and recordings in {args.output}/")
+    others = [name for name, skipped in (("the figures", args.no_plots), ("the recordings", args.no_simulation))
+              if not skipped]
+    print(f"wrote {path}" + (f" and {' and '.join(others)} in {args.output}/" if others else ""))
     return meshcat
 
 
