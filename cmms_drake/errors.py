@@ -1,5 +1,7 @@
 """The errors cmms_drake raises: every one is a ``ValueError`` subclass."""
 
+import numbers
+
 
 class CmmsError(ValueError):
     """Bad input to cmms_drake: the message says what is wrong and where."""
@@ -48,3 +50,11 @@ class SwitchingError(CmmsError):
     def __init__(self, message, s=None):
         super().__init__(message)
         self.s = s
+
+
+def check_count(value, minimum, message):
+    """``value`` as an int if it is a whole number (not a bool) >= ``minimum``, else
+    CmmsError(f"{message}, got {value!r}")."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise CmmsError(f"{message}, got {value!r}")
+    return int(value)

@@ -12,7 +12,7 @@ import numpy as np
 from cmms_drake import old
 from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha
 from cmms_drake.dynamics import check_speed
-from cmms_drake.errors import CmmsError, DiscretizationError, InfeasibleError, SwitchingError
+from cmms_drake.errors import CmmsError, DiscretizationError, InfeasibleError, SwitchingError, check_count
 from cmms_drake.reachability import reachability
 from cmms_drake.stages import LppStage, SplitStage
 from cmms_drake.switching import switching_integration
@@ -31,10 +31,7 @@ _CHECKED = {("reachability", "interpolation"): (0.5,), ("reachability", "colloca
 def check_gridpoints(num_gridpoints=None, gridpoints=None):
     """The gridpoints as a strictly increasing array from 0 to 1, or the package's error."""
     if gridpoints is None:
-        if isinstance(num_gridpoints, bool) or not isinstance(num_gridpoints, (int, np.integer)) \
-                or num_gridpoints < 2:
-            raise CmmsError(f"num_gridpoints must be an integer >= 2, got {num_gridpoints!r}")
-        return np.linspace(0.0, 1.0, int(num_gridpoints))
+        return np.linspace(0.0, 1.0, check_count(num_gridpoints, 2, "num_gridpoints must be an integer >= 2"))
     try:
         grid = np.asarray(gridpoints, dtype=float)
     except (TypeError, ValueError):
@@ -135,7 +132,8 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
     x_end = check_speed(options.get("sdot_end", 0.0)) ** 2
     gridpoints = check_gridpoints(num_gridpoints, options.get("gridpoints"))
     tolerance = _check_tolerance(options.get("torque_tolerance", 1e-2))
-    max_refinements = _check_count(options.get("max_refinements", 4))
+    max_refinements = check_count(options.get("max_refinements", 4), 0,
+                                  "max_refinements must be a whole number >= 0")
     started = time.perf_counter()
     problem = options.get("problem") or CmmsProblem(scenario, options.get("path"))
     for refinement in range(max_refinements + 1):
@@ -176,12 +174,6 @@ def _check_tolerance(tolerance):
             or not 0.0 <= tolerance < np.inf:
         raise CmmsError(f"torque_tolerance must be a finite number >= 0 (relative) or None, got {tolerance!r}")
     return float(tolerance)
-
-
-def _check_count(count):
-    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 0:
-        raise CmmsError(f"max_refinements must be a whole number >= 0, got {count!r}")
-    return int(count)
 
 
 class _Excess:

@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.multibody.tree import MultibodyForces
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import check_count
 
 
 class PlanCheck(NamedTuple):
@@ -35,8 +35,7 @@ class PlanCheck(NamedTuple):
 
 def check_plan(plan, resolution=10):
     """Recompute the plan's torques by inverse dynamics at ``resolution`` samples a stage."""
-    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)) or resolution < 1:
-        raise CmmsError(f"resolution must be a whole number of samples a stage >= 1, got {resolution!r}")
+    resolution = check_count(resolution, 1, "resolution must be a whole number of samples a stage >= 1")
     dynamics = plan.problem.dynamics
     plant, context = dynamics.plant, dynamics.context
     times = np.linspace(0.0, plan.traversal_time, resolution * (plan.gridpoints.size - 1) + 1)

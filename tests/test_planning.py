@@ -1,10 +1,13 @@
 """plan(): reachability against switching-point integration, plan checks, options and errors."""
 
+import re
+
 import numpy as np
 import pytest
 from pydrake.trajectories import PiecewisePolynomial
 
 from cmms_drake import CmmsError, InfeasibleError
+from cmms_drake.errors import check_count
 from cmms_drake.planning import plan
 from cmms_drake.verification import check_plan
 from conftest import plan_for, problem_for
@@ -141,6 +144,13 @@ def test_bad_plan_input(kwargs, message):
     arguments = {"method": "old", **kwargs}
     with pytest.raises(CmmsError, match=message):
         plan(scenario, problem=problem_for("5.1"), **arguments)
+
+
+def test_counts_are_whole_numbers_not_bools():
+    assert check_count(np.int64(3), 2, "n") == 3 and isinstance(check_count(np.int64(3), 2, "n"), int)
+    for bad in (True, 1, 2.0, "3", None):
+        with pytest.raises(CmmsError, match=f"^n must be >= 2, got {re.escape(repr(bad))}$"):
+            check_count(bad, 2, "n must be >= 2")
 
 
 def test_check_plan_needs_a_sample_count():
