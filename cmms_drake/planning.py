@@ -150,11 +150,12 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
             break
         excess = _Excess(*result.torque_ratios(_CHECKED[integrator, discretization]))
         result.refinements, result.torque_ratio = refinement, excess.ratio
-        if not excess.stages[excess.over(tolerance)].size:
+        over = excess.stages_over(tolerance)
+        if not over.size:
             break
         if refinement == max_refinements:
             raise excess.error(tolerance, max_refinements)
-        gridpoints = _halved(gridpoints, excess.stages[excess.over(tolerance)])
+        gridpoints = _halved(gridpoints, over)
     result.compute_time = time.perf_counter() - started
     return result
 
@@ -183,8 +184,9 @@ class _Excess:
         self.s, self.ratios, self.joints, self.stages = s, ratios, joints, stages
         self.ratio = float(ratios.max())
 
-    def over(self, tolerance):
-        return self.ratios > 1.0 + tolerance
+    def stages_over(self, tolerance):
+        """The stages (sorted, unique) with a sample past 1 + ``tolerance``."""
+        return np.unique(self.stages[self.ratios > 1.0 + tolerance])
 
     def error(self, tolerance, refinements):
         k = int(np.argmax(self.ratios))
@@ -198,8 +200,7 @@ class _Excess:
 
 
 def _halved(gridpoints, stages):
-    """``gridpoints`` with the midpoint of each of ``stages`` inserted."""
-    stages = np.unique(stages)
+    """``gridpoints`` with the midpoint of each of ``stages`` (unique) inserted."""
     return np.sort(np.concatenate([gridpoints, 0.5 * (gridpoints[stages] + gridpoints[stages + 1])]))
 
 
