@@ -13,9 +13,9 @@ stages as reachability (LPP or OLD), queried without a next-stage constraint.
 This suits MVCs where the admissible sddot pinches to a point, as torque and
 force limits make them. A profile here never slides along the MVC (as along a
 pure velocity limit), and it assumes the admissible speeds at each s fill
-[0, MVC]: where they have a gap (an inadmissible island below the MVC, as OLD's
-union over alpha can make), the curves cannot be joined and it raises
-:class:`~cmms_drake.errors.SwitchingError`. Use reachability for such problems.
+[0, MVC]. Where its curves cannot be joined into an admissible profile it
+raises :class:`~cmms_drake.errors.SwitchingError`; reachability handles such
+problems.
 """
 
 import numpy as np
@@ -93,7 +93,8 @@ def _meet(integrator, x_start, x_end, N):
     """Forward from the start and backward from the end, a step each in turn, until they cross.
 
     Returns:
-        (forward points, backward points, whether the forward curve ran into the MVC).
+        the forward and the backward ``_Stepper``: their ``points``, and ``on_mvc`` set on the
+        forward one if it ran into the MVC before meeting the backward curve.
     """
     forward, backward = _Stepper(integrator, 0, x_start, +1), _Stepper(integrator, N, x_end, -1)
     while forward.i < backward.i and (forward.advance() | (forward.i < backward.i and backward.advance())):
@@ -146,9 +147,9 @@ def _check_junctions(integrator, x, u, source):
                 continue
         raise SwitchingError(
             f"the switching integrator's curves do not meet between s = {s[i]:.6g} and "
-            f"{s[i + 1]:.6g} (path acceleration {u[i]:.6g} 1/s^2 there is not admissible): "
-            "the admissible speeds there are not an interval below the maximum-velocity "
-            "curve; use integrator='reachability'", float(s[i]))
+            f"{s[i + 1]:.6g} (path acceleration {u[i]:.6g} 1/s^2 there is not admissible), as "
+            "where the profile would have to follow the maximum-velocity curve or pass a gap in "
+            "the admissible speeds; use integrator='reachability'", float(s[i]))
 
 
 def _switch_point(integrator, after, N):
