@@ -92,7 +92,8 @@ class _PointBlock:
             if self.rows.size:
                 self.internal = prog.AddLinearConstraint(
                     np.zeros((self.rows.size, _F)), self.lower, self.upper, self.F)
-        self.split = load_split
+        self.split = None if load_split is None else (float(load_split[0]),
+                                                      np.asarray(load_split[1], dtype=float))
         self.dynamics = prog.AddLinearEqualityConstraint(
             np.zeros((12, _TAU + _F + 2)), np.zeros(12), np.concatenate([self.tau, self.F, ux]))
         self.split_rows = None if load_split is None else prog.AddLinearEqualityConstraint(
@@ -146,8 +147,6 @@ class LppProblem:
     def __init__(self, torque_limits, internal_bounds=None, soft_contact=False, load_split=None,
                  interpolation=False, regularized=False):
         self._limits = np.asarray(torque_limits, dtype=float).ravel()
-        if load_split is not None:
-            load_split = (float(load_split[0]), np.asarray(load_split[1], dtype=float))
         prog = MathematicalProgram()
         self.u = prog.NewContinuousVariables(1, "sddot")
         self.x = prog.NewContinuousVariables(1, "sdot2")
@@ -272,16 +271,14 @@ class TorqueRatioProgram:
     """
 
     def __init__(self, torque_limits, internal_bounds=None, soft_contact=False, load_split=None):
-        self._limits = np.asarray(torque_limits, dtype=float).ravel()
-        if load_split is not None:
-            load_split = (float(load_split[0]), np.asarray(load_split[1], dtype=float))
+        limits = np.asarray(torque_limits, dtype=float).ravel()
         prog = MathematicalProgram()
         ux = prog.NewContinuousVariables(2, "ux")
         self._ux = prog.AddBoundingBoxConstraint(np.zeros(2), np.zeros(2), ux)
         self._block = _PointBlock(prog, ux, np.full(_TAU, np.inf), internal_bounds, soft_contact,
                                   load_split, "")
         self._r = prog.NewContinuousVariables(1, "r")
-        scaled = np.hstack([np.eye(_TAU), -self._limits[:, None]])
+        scaled = np.hstack([np.eye(_TAU), -limits[:, None]])
         for sign in (1.0, -1.0):  # +-tau_j - r tau_j^+ <= 0
             prog.AddLinearConstraint(scaled * [[sign] * _TAU + [1.0]], np.full(_TAU, -np.inf),
                                      np.zeros(_TAU), np.concatenate([self._block.tau, self._r]))
