@@ -1,7 +1,7 @@
 """The admissible path acceleration at a phase-plane point: LPP, OLD and a fixed split.
 
-``acceleration_bounds(scenario, s, sdot, method)`` is the public entry point;
-:class:`CmmsProblem` holds what a scenario's queries share (the Drake plant,
+``acceleration_bounds(system, s, sdot, method)`` is the public entry point;
+:class:`CmmsProblem` holds what a system's queries share (the Drake plant,
 the joint path, the LP) so that planners reuse it.
 """
 
@@ -13,12 +13,14 @@ import numpy as np
 from cmms_drake.dynamics import PathDynamics, check_speed
 from cmms_drake.errors import CmmsError, InfeasibleError
 from cmms_drake.lpp import LppProblem, TorqueRatioProgram
-from cmms_drake.model import PLANE_NORMAL, plane_vector_to_world
-from cmms_drake.old import binding_rows, fixed_split_interval, load_split_rows, optimal_load_distribution
+from cmms_drake.model import joint_limits
+from cmms_drake.old import (TWO_ARMS, binding_rows, fixed_shares, fixed_split_interval, load_split_rows,
+                            optimal_load_distribution)
 from cmms_drake.path import check_path_parameter
+from cmms_drake.scenario import scenario_internal_bounds  # noqa: F401 (re-exported)
+from cmms_drake.system import as_system, check_internal_bounds
 
 METHODS = ("lpp", "old", "fixed")
-_JOINT_NAMES = [f"arm {arm} joint {joint}" for arm in (1, 2) for joint in (1, 2, 3)]
 
 
 class AccelerationBounds(NamedTuple):
@@ -26,89 +28,85 @@ class AccelerationBounds(NamedTuple):
 
     Attributes:
         sddot_min, sddot_max: the extreme path accelerations.
-        alpha_min, alpha_max: the load share of arm 1 that attains each
-            (OLD: the optimal alpha*, eq. 32; fixed: the given alpha; LPP: None).
+        alpha_min, alpha_max: the load split that attains each: two arms, arm 1's share
+            (OLD: the optimal alpha*, eq. 32; fixed: the given alpha); a fixed split of
+            K > 2 arms, its K shares; LPP: None.
     """
 
     sddot_min: float
     sddot_max: float
-    alpha_min: Optional[float] = None
-    alpha_max: Optional[float] = None
-
-
-def internal_wrench(scenario):
-    """eps_1 of eq. (29) from ``scenario.internal_forces`` (f_x, f_y, m_z): shape (6,) [m; f] world."""
-    fx, fy, mz = scenario.internal_forces
-    return np.concatenate([mz * PLANE_NORMAL, plane_vector_to_world((fx, fy))])
-
-
-def scenario_internal_bounds(scenario):
-    """Bounds on Lambda_i F_i of eq. (8) from ``scenario.internal_force_limits``.
-
-    Returns:
-        None (unbounded) or (lower, upper), each shape (2, 6): rows (f_t, f_n,
-        f_b, m_x, m_y, m_z); only f_n and m_z are bounded, the rest are free.
-    """
-    if scenario.internal_force_limits is None:
-        return None
-    normal, moment = scenario.internal_force_limits
-    upper = np.full(6, np.inf)
-    upper[1], upper[5] = normal, moment
-    return np.tile(-upper, (2, 1)), np.tile(upper, (2, 1))
-
-
-def check_internal_bounds(bounds):
-    """Validate user-given (lower, upper) internal-force bounds, each (2, 6) or (6,)."""
-    try:
-        lower, upper = (np.broadcast_to(np.asarray(b, dtype=float), (2, 6)) for b in bounds)
-    except (TypeError, ValueError):
-        raise CmmsError("internal_force_bounds must be (lower, upper), each of shape (2, 6) or (6,)") from None
-    if np.isnan(lower).any() or np.isnan(upper).any():
-        raise CmmsError("internal_force_bounds contain NaN")
-    for arm, row in np.argwhere(lower > upper):
-        raise CmmsError(f"internal_force_bounds of arm {arm + 1} row {row}: lower {lower[arm, row]} "
-                        f"> upper {upper[arm, row]}")
-    return lower, upper
+    alpha_min: Optional[object] = None
+    alpha_max: Optional[object] = None
 
 
 class CmmsProblem:
-    """A scenario's path dynamics with its LPP and OLD oracles (reused across queries).
+    """A system's path dynamics with its LPP and OLD oracles (reused across queries).
 
     Args:
-        scenario: a :class:`~cmms_drake.scenario.Scenario`.
-        path: an optional :class:`~cmms_drake.path.ObjectPath` (default: the
-            scenario's straight line).
+        system: a :class:`~cmms_drake.system.CooperativeSystem` or a paper
+            :class:`~cmms_drake.scenario.Scenario`.
+        path: an optional :class:`~cmms_drake.pose_path.PosePath` or planar
+            :class:`~cmms_drake.path.ObjectPath` (default: the system's path).
         internal_force_bounds: optional (lower, upper) on Lambda_i F_i for LPP,
-            each shape (2, 6) or (6,) (rows f_t, f_n, f_b, m_x, m_y, m_z);
-            default from ``scenario.internal_force_limits``.
+            each shape (K, 6) or (6,) (rows f_t, f_n, f_b, m_t, m_n, m_b, path frame);
+            default the system's ``internal_force_limits``.
+
+    Attributes:
+        scenario: what was given (the Scenario or the system); ``system`` the system.
+        limits: the :class:`~cmms_drake.model.JointLimits` of all joints.
+        internal_wrench: eps_i of eq. (29) per arm, shape (K, 6).
     """
 
-    def __init__(self, scenario, path=None, internal_force_bounds=None):
-        self.scenario = scenario
-        self.dynamics = PathDynamics(scenario, path)
-        self._internal_bounds = (check_internal_bounds(internal_force_bounds)
-                                 if internal_force_bounds is not None
-                                 else scenario_internal_bounds(scenario))
+    def __init__(self, system, path=None, internal_force_bounds=None):
+        self.scenario = system
+        self.system = as_system(system)
+        self.dynamics = PathDynamics(self.system, path)
+        self.limits = joint_limits(self.dynamics.model, self.system)
+        self._internal_bounds = (check_internal_bounds(internal_force_bounds, self.system.num_arms)
+                                 if internal_force_bounds is not None else self.system.internal_force_limits)
         self._programs = {}
-        self.internal_wrench = internal_wrench(scenario)
+        self.internal_wrench = self.system.internal_wrenches
+
+    @property
+    def torque_limits(self):
+        """Each joint's torque limit, shape (n,), N m (inf where unbounded)."""
+        return self.limits.effort
 
     def lpp(self, load_split=None, interpolation=False, regularized=False):
-        """The :class:`~cmms_drake.lpp.LppProblem` for a load split (None: free),
-        discretization and regularization, built on first use."""
-        return self._program((load_split, interpolation, regularized), LppProblem, load_split,
+        """The :class:`~cmms_drake.lpp.LppProblem` for a load split (None: free; else the
+        shares of :meth:`shares`), discretization and regularization, built on first use."""
+        shares = None if load_split is None else self.shares(load_split)
+        return self._program((shares, interpolation, regularized), LppProblem, shares,
                              interpolation=interpolation, regularized=regularized)
 
     def torque_ratio_program(self, load_split=None):
         """The :class:`~cmms_drake.lpp.TorqueRatioProgram` for a load split, built on first use."""
-        return self._program(("ratio", load_split), TorqueRatioProgram, load_split)
+        shares = None if load_split is None else self.shares(load_split)
+        return self._program(("ratio", shares), TorqueRatioProgram, shares)
 
-    def _program(self, key, kind, load_split, **options):
+    def _program(self, key, kind, shares, **options):
         if key not in self._programs:
-            split = None if load_split is None else (load_split, self.internal_wrench)
-            self._programs[key] = kind(self.scenario.torque_limits, self._internal_bounds,
-                                       soft_contact=self.scenario.contact == "soft",
+            split = None if shares is None else (np.array(shares), self.internal_wrench)
+            self._programs[key] = kind(self.torque_limits, self.dynamics.slices, self._internal_bounds,
+                                       soft_contact=self.system.contact == "soft",
                                        load_split=split, **options)
         return self._programs[key]
+
+    def shares(self, alpha):
+        """The K load shares of ``alpha`` (see :func:`check_alpha`) as a tuple."""
+        return check_alpha(alpha, self.system.num_arms)
+
+    def share_line(self, method, alpha=None):
+        """The :class:`~cmms_drake.old.ShareLine` and alpha range of a split method."""
+        if method == "old":
+            if self.system.num_arms != 2:
+                raise CmmsError(f"method 'old' (the closed form of Sec. 4) is for two arms; this system has "
+                                f"{self.system.num_arms}: use 'lpp' or 'fixed' with alpha= shares")
+            return TWO_ARMS, (0.0, 1.0)
+        shares = self.shares(alpha)
+        if self.system.num_arms == 2:
+            return TWO_ARMS, (shares[0], shares[0])
+        return fixed_shares(shares), (0.0, 0.0)
 
     def acceleration_bounds(self, s, sdot, method="lpp", alpha=None, coefficients=None):
         """The :class:`AccelerationBounds` at (s, sdot); see :func:`acceleration_bounds`."""
@@ -117,66 +115,89 @@ class CmmsProblem:
         if method not in METHODS:
             raise CmmsError(f"unknown method {method!r}; expected one of {METHODS}")
         if method == "fixed" and alpha is None:
-            raise CmmsError("method 'fixed' needs alpha= (the load share of arm 1 in [0, 1])")
-        if alpha is not None:
-            alpha = check_alpha(alpha)
+            raise CmmsError("method 'fixed' needs alpha= (the load share of arm 1 in [0, 1], or K shares)")
+        reported = None if alpha is None else self._reported(alpha)
         c = coefficients if coefficients is not None else self.dynamics.evaluate(s)
         if method == "lpp":
             status = self.lpp(alpha).solve(c, sdot)
             if not status.feasible:
                 raise InfeasibleError(f"no admissible path acceleration at s = {s:.6g}, "
                                       f"sdot = {sdot:.6g} 1/s (LPP): {status.reason}", s, sdot)
-            return AccelerationBounds(status.minimum.sddot, status.maximum.sddot, alpha, alpha)
-        if self.scenario.contact != "rigid":
+            return AccelerationBounds(status.minimum.sddot, status.maximum.sddot, reported, reported)
+        if self.system.contact != "rigid":
             raise CmmsError(f"method {method!r} (the load split of eq. 29) needs rigid contact")
-        rows = load_split_rows(c, sdot, self.internal_wrench, self.scenario.torque_limits)
+        line, alpha_range = self.share_line(method, alpha)
+        rows = load_split_rows(c, sdot, self.internal_wrench, self.torque_limits, line)
         if method == "fixed":
-            low, high = fixed_split_interval(rows, alpha)
+            low, high = fixed_split_interval(rows, alpha_range[0])
             if low > high:
-                raise self._split_infeasible(rows, s, sdot, [alpha])
-            return AccelerationBounds(low, high, alpha, alpha)
+                raise self._split_infeasible(rows, s, sdot, [alpha_range[0]])
+            return AccelerationBounds(low, high, reported, reported)
         result = optimal_load_distribution(rows)
         if result is None:
             raise self._split_infeasible(rows, s, sdot)
         return AccelerationBounds(*result)
 
-    @staticmethod
-    def _split_infeasible(rows, s, sdot, alphas=None):
+    def _reported(self, alpha):
+        """How bounds report a split: arm 1's share for two arms, else the K shares."""
+        shares = self.shares(alpha)
+        return shares[0] if self.system.num_arms == 2 else shares
+
+    def _split_infeasible(self, rows, s, sdot, alphas=None):
         upper, lower, alpha = binding_rows(rows, alphas)
+        names = self.limits.names
         return InfeasibleError(
             f"no admissible path acceleration at s = {s:.6g}, sdot = {sdot:.6g} 1/s for any load "
-            f"split (closest at alpha = {alpha:.4g}: {_JOINT_NAMES[upper]} and {_JOINT_NAMES[lower]} "
+            f"split (closest at alpha = {alpha:.4g}: {names[upper]} and {names[lower]} "
             "torque limits conflict)", s, sdot)
 
 
-def check_alpha(alpha):
-    """``alpha`` as a float in [0, 1] (the load share of arm 1), or the package's error."""
+def check_alpha(alpha, num_arms=2):
+    """The K load shares of ``alpha`` as a tuple, or the package's error.
+
+    Two arms: ``alpha`` is arm 1's share in [0, 1] (arm 2 carries 1 - alpha), or two
+    shares. K arms: K shares, each >= 0, summing to 1 (to 1e-9).
+    """
+    if isinstance(alpha, bool) or isinstance(alpha, (str, bytes)):
+        raise CmmsError(f"alpha must be a number in [0, 1] or {num_arms} shares, got {alpha!r}")
+    if np.ndim(alpha) == 0 and num_arms == 2:
+        try:
+            value = float(alpha)
+        except (TypeError, ValueError):
+            raise CmmsError(f"alpha must be a number in [0, 1], got {alpha!r}") from None
+        if not 0.0 <= value <= 1.0:
+            raise CmmsError(f"alpha (the load share of arm 1) must lie in [0, 1], got {alpha!r}")
+        return (value, 1.0 - value)
+    if np.ndim(alpha) != 1 or len(alpha) != num_arms or any(isinstance(a, (bool, str)) for a in alpha):
+        raise CmmsError(f"alpha must be {num_arms} load shares (one per arm), got {alpha!r}")
     try:
-        value = float(alpha)
+        shares = np.array(alpha, dtype=float)
     except (TypeError, ValueError):
-        raise CmmsError(f"alpha must be a number in [0, 1], got {alpha!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise CmmsError(f"alpha (the load share of arm 1) must lie in [0, 1], got {alpha!r}")
-    return value
+        raise CmmsError(f"alpha must be {num_arms} numbers, got {alpha!r}") from None
+    if not np.all(shares >= 0.0) or not abs(shares.sum() - 1.0) <= 1e-9:
+        raise CmmsError(f"the load shares alpha must be >= 0 and sum to 1, got {alpha!r}")
+    return tuple(float(a) for a in shares)
 
 
 @functools.lru_cache(maxsize=8)
-def cmms_problem(scenario):
-    """The :class:`CmmsProblem` of ``scenario`` (cached: scenarios are immutable)."""
-    return CmmsProblem(scenario)
+def cmms_problem(system):
+    """The :class:`CmmsProblem` of ``system`` (cached: systems and scenarios are immutable)."""
+    return CmmsProblem(system)
 
 
 def acceleration_bounds(scenario, s, sdot, method="lpp", **options):
     """The admissible path acceleration at the phase-plane point (s, sdot).
 
     Args:
-        scenario: a :class:`~cmms_drake.scenario.Scenario`.
+        scenario: a :class:`~cmms_drake.system.CooperativeSystem` or a paper
+            :class:`~cmms_drake.scenario.Scenario`.
         s: path parameter in [0, 1].
         sdot: path speed >= 0, 1/s.
         method: "lpp" (the LP of Sec. 3.3, the true optimum), "old" (optimal
             load distribution, Sec. 4) or "fixed" (a given load split, eq. 24).
-        options: ``alpha`` (the load share of arm 1 in [0, 1]) for "fixed";
-            with "lpp" it adds the split F_1 = alpha P + eps_1 to the LP.
+        options: ``alpha`` for "fixed": the load share of arm 1 in [0, 1] (two
+            arms) or K shares summing to 1; with "lpp" it adds the split
+            F_i = alpha_i P + eps_i to the LP.
 
     Returns:
         :class:`AccelerationBounds`.

@@ -1,9 +1,10 @@
 """The fixed-split baseline through Drake's own ``Toppra`` (an independent route).
 
-With alpha = 1 (arm 1 carries the whole object) or alpha = 0 (arm 2 does) the
-problem is a torque-limited TOPP of a tree: the bar is welded to the carrying
-arm's tip (REFERENCE.md Sec. 3) and Drake's ``Toppra`` parameterizes the joint
-path of both arms. Its traversal time must match ``plan(..., "fixed", alpha=)``.
+When one arm carries the whole object (two arms: alpha = 1 for arm 1, alpha = 0
+for arm 2; K arms: shares such as (0, 1, 0)) the problem is a torque-limited
+TOPP of a tree: the object is welded to the carrying arm's end-effector frame
+at its grasp and Drake's ``Toppra`` parameterizes the joint path of all arms.
+Its traversal time must match ``plan(..., "fixed", alpha=)``.
 """
 
 import time
@@ -13,9 +14,10 @@ import numpy as np
 from pydrake.multibody.optimization import Toppra, ToppraDiscretization
 from pydrake.trajectories import PiecewisePolynomial
 
-from cmms_drake.bounds import CmmsProblem
+from cmms_drake.bounds import CmmsProblem, check_alpha
 from cmms_drake.errors import CmmsError, InfeasibleError
 from cmms_drake.model import build_plant
+from cmms_drake.system import as_system
 
 #: Samples of the joint path spline handed to Toppra (exact q and q' at each).
 PATH_SAMPLES = 1001
@@ -30,32 +32,50 @@ class ToppraResult(NamedTuple):
 
 
 def welded_joint_path(scenario, carrier, problem=None):
-    """The welded plant's model and the joint path of both arms as a CubicHermite spline in s."""
+    """The welded plant's model and the joint path of all arms as a CubicHermite spline in s."""
     problem = problem or CmmsProblem(scenario)
-    model = build_plant(scenario, weld_object_to=carrier)
+    model = build_plant(problem.system, weld_object_to=carrier)
     s = np.linspace(0.0, 1.0, PATH_SAMPLES)
     joints = problem.dynamics.joint_path.evaluate_many(s)
-    q, dq = np.zeros((6, s.size)), np.zeros((6, s.size))
-    for arm in range(2):
+    n = model.plant.num_positions()
+    q, dq = np.zeros((n, s.size)), np.zeros((n, s.size))
+    for arm, rows in enumerate(problem.dynamics.slices):
         index = model.arm_velocity_indices(arm)
-        q[index], dq[index] = joints.q[:, arm].T, joints.dq[:, arm].T
+        q[index], dq[index] = joints.q[:, rows].T, joints.dq[:, rows].T
     return model, PiecewisePolynomial.CubicHermite(s, q, dq)
 
 
+def carrier_arm(alpha, num_arms):
+    """The arm that carries the whole object under the split ``alpha``, or the package's error."""
+    try:
+        shares = check_alpha(alpha, num_arms)
+    except CmmsError:
+        shares = ()
+    if sorted(shares) != [0.0] * (num_arms - 1) + [1.0]:
+        what = "alpha = 0 or 1" if num_arms == 2 else "shares with one 1 and zeros"
+        raise CmmsError(f"Drake's Toppra baseline needs {what} (one arm carries), got {alpha!r}")
+    return shares.index(1.0)
+
+
 class DrakeToppraBaseline:
-    """Drake's Toppra on the welded plant for alpha = 0 or 1 (built once, solved on demand).
+    """Drake's Toppra on the welded plant of a one-arm split (built once, solved on demand).
 
     Args:
-        scenario: a :class:`~cmms_drake.scenario.Scenario`.
-        alpha: 1 (arm 1 carries the bar) or 0 (arm 2 does).
+        scenario: a :class:`~cmms_drake.system.CooperativeSystem` or a paper Scenario.
+        alpha: two arms: 1 (arm 1 carries the object) or 0 (arm 2 does); K arms: the
+            shares, one 1 and zeros.
+        problem: the system's :class:`~cmms_drake.bounds.CmmsProblem` to reuse.
     """
 
     def __init__(self, scenario, alpha, problem=None):
-        if alpha not in (0, 1):
-            raise CmmsError(f"Drake's Toppra baseline needs alpha = 0 or 1 (one arm carries), got {alpha!r}")
+        problem = problem or CmmsProblem(scenario)
         self.scenario = scenario
-        self.model, self.path = welded_joint_path(scenario, 0 if alpha == 1 else 1, problem)
-        self.limits = scenario.torque_limits_array.ravel()
+        carrier = carrier_arm(alpha, problem.system.num_arms)
+        self.model, self.path = welded_joint_path(scenario, carrier, problem)
+        # The welded plant's velocity order is its own; the limits follow each arm's joints.
+        self.limits = np.zeros(self.model.plant.num_velocities())
+        for arm, rows in enumerate(problem.dynamics.slices):
+            self.limits[self.model.arm_velocity_indices(arm)] = problem.torque_limits[rows]
 
     def solve(self, gridpoints, discretization="interpolation"):
         """:class:`ToppraResult` on ``gridpoints``; raises InfeasibleError if Toppra finds none."""

@@ -1,4 +1,4 @@
-"""The dynamics of the arms and the object parameterized by s (paper eq. 5-6).
+"""The dynamics of the arms and the object parameterized by s (paper eq. 5-6), K arms.
 
 At a path point s with speed sdot and path acceleration u = sddot:
 
@@ -9,44 +9,44 @@ with a_i = D_i q_i', b_i = D_i q_i'' + q_i' C_i q_i', g_i = G_i. All come from
 the Drake plant: ``CalcMassMatrix``, ``CalcBiasTerm``,
 ``CalcGravityGeneralizedForces`` and ``CalcJacobianSpatialVelocity``.
 
-Wrenches are 6-vectors in Drake's SpatialForce order [moment; force],
-expressed in the world frame (the paper writes [force; moment]). With rigid
-contact (B_i = I) F_i is the wrench arm i applies at the object's centre of
-mass and J_i is the Jacobian of the object frame rigidly attached to arm i's
-tip. With soft point contact (eq. 3) F_i acts at the grasp point, J_i is the
-tip's Jacobian, the moment part of F_i is zero and B_i = [[I, S_i], [0, I]]
-with S_i the cross-product matrix of r_i (grasp point from the centre of mass).
+Joint quantities are stacked over the arms (arm 1's joints, then arm 2's, ...;
+``DynamicsCoefficients.slices`` gives each arm's part). Wrenches are 6-vectors
+in Drake's SpatialForce order [moment; force], expressed in the world frame
+(the paper writes [force; moment]). With rigid contact (B_i = I) F_i is the
+wrench arm i applies at the object's centre of mass (the origin of O) and J_i
+is the Jacobian of the point of its end-effector frame E at O. With soft point
+contact (eq. 3) F_i acts at E's origin, the grasp point: J_i is that point's
+Jacobian, the moment part of F_i is zero and B_i = [[I, S_i], [0, I]] with S_i
+the cross-product matrix of r_i (grasp point from the centre of mass).
 """
 
 from typing import NamedTuple
 
 import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from cmms_drake.errors import CmmsError
-from cmms_drake.kinematics import JointPath
-from cmms_drake.model import (
-    NUM_ARMS, PLANE_NORMAL, build_plant, grasp_offsets, plane_to_world, plane_vector_to_world,
-    tip_to_bar)
-from cmms_drake.path import ObjectPath, StraightLinePath, check_path_parameter
-
-#: Paper's axes (x, y, z) as world vectors, rows: z is out of the paper's page.
-PAPER_AXES_IN_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], PLANE_NORMAL])
+from cmms_drake.kinematics import PlanarArmPath, SystemJointPath
+from cmms_drake.model import build_plant
+from cmms_drake.path import ObjectPath, check_path_parameter
+from cmms_drake.pose_path import PlanarPosePath, PosePath, as_pose_path
+from cmms_drake.system import as_system
 
 
 class DynamicsCoefficients(NamedTuple):
-    """Coefficients of eq. (5)-(6) at one s (see the module docstring).
+    """Coefficients of eq. (5)-(6) at one s (see the module docstring); n joints in all.
 
     Attributes:
         s: the path parameter.
-        q, dq, ddq: joint path of both arms, shape (2, 3).
-        a, b, g: arm terms D q', D q'' + q' C q', G, shape (2, 3), N m.
-        J: end-effector Jacobians, shape (2, 6, 3) (rows [omega; v]).
-        B: wrench maps of eq. (3), shape (2, 6, 6).
+        q, dq, ddq: joint path of all arms, shape (n,).
+        a, b, g: arm terms D q', D q'' + q' C q', G, shape (n,), N m.
+        J: each arm's end-effector Jacobian, (K,) of shape (6, n_i) (rows [omega; v]).
+        B: wrench maps of eq. (3), shape (K, 6, 6).
         H, c_v, c_g: object terms of eq. (6), each shape (6,): P = H u + c_v sdot^2 + c_g.
-        path_frame: Lambda_i of eq. (8), shape (6, 6): rows (f_t, f_n, f_b,
-            m_x, m_y, m_z) with forces in the path frame and moments about
-            the paper's axes, acting on a wrench [m; f].
+        path_frame: Lambda of eq. (8), shape (6, 6): rows (f_t, f_n, f_b, m_t, m_n, m_b),
+            force and moment in the path frame, acting on a wrench [m; f].
+        slices: each arm's slice of the joint vectors, (K,).
     """
 
     s: float
@@ -56,21 +56,25 @@ class DynamicsCoefficients(NamedTuple):
     a: np.ndarray
     b: np.ndarray
     g: np.ndarray
-    J: np.ndarray
+    J: tuple
     B: np.ndarray
     H: np.ndarray
     c_v: np.ndarray
     c_g: np.ndarray
     path_frame: np.ndarray
+    slices: tuple
 
     def required_wrench(self, sdot, sddot):
         """P of eq. (2): the wrench the arms must apply at the centre of mass, shape (6,)."""
         return self.H * sddot + self.c_v * sdot ** 2 + self.c_g
 
     def arm_torques(self, sdot, sddot, wrenches):
-        """tau of eq. (5) for end-effector wrenches ``wrenches`` (2, 6); shape (2, 3), N m."""
-        return (self.a * sddot + self.b * sdot ** 2 + self.g
-                + np.einsum("ikj,ik->ij", self.J, wrenches))
+        """tau of eq. (5) for end-effector wrenches ``wrenches`` (K, 6); shape (n,), N m."""
+        return self.a * sddot + self.b * sdot ** 2 + self.g + self.jacobian_transpose(wrenches)
+
+    def jacobian_transpose(self, wrenches):
+        """sum_i J_i^T F_i placed in each arm's joints: (K, 6) -> (n,)."""
+        return np.concatenate([J.T @ F for J, F in zip(self.J, wrenches)])
 
 
 def skew(r):
@@ -78,60 +82,73 @@ def skew(r):
     return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
 
 
-def path_frame_matrices(dp):
-    """Lambda_i of eq. (8) for paper-plane tangents ``dp`` (m, 2); shape (m, 6, 6).
+def wrench_frames(frames):
+    """Lambda of eq. (8) from path frames (m, 3, 3) (rows e_t, e_n, e_b): shape (m, 6, 6).
 
-    Rows (f_t, f_n, f_b, m_x, m_y, m_z) act on a wrench [m; f]: the force in
-    the path frame (e_t along p', e_n turned +90 deg in the plane, e_b the
-    plane's normal) and the moment about the paper's axes.
+    Rows (f_t, f_n, f_b, m_t, m_n, m_b) act on a wrench [m; f].
     """
-    norm = np.linalg.norm(dp, axis=1)
-    if np.any(norm == 0.0):
-        raise CmmsError("the path has no tangent where p'(s) = 0")
-    e_t = dp / norm[:, None]
-    matrix = np.zeros((dp.shape[0], 6, 6))
-    matrix[:, 0, 3:] = np.column_stack([e_t[:, 0], np.zeros(len(e_t)), e_t[:, 1]])
-    matrix[:, 1, 3:] = np.column_stack([-e_t[:, 1], np.zeros(len(e_t)), e_t[:, 0]])
-    matrix[:, 2, 3:] = PLANE_NORMAL
-    matrix[:, 3:, :3] = PAPER_AXES_IN_WORLD
+    matrix = np.zeros((frames.shape[0], 6, 6))
+    matrix[:, :3, 3:] = frames
+    matrix[:, 3:, :3] = frames
     return matrix
 
 
+def path_frame_matrices(path, s):
+    """Lambda of eq. (8) along ``path`` (a PosePath or ObjectPath) at ``s`` (m,): (m, 6, 6)."""
+    path = as_pose_path(path)
+    return wrench_frames(path.path_frames(path.evaluate_many(np.atleast_1d(s))))
+
+
 class PathDynamics:
-    """Evaluates :class:`DynamicsCoefficients` along a scenario's object path.
+    """Evaluates :class:`DynamicsCoefficients` along a system's object path.
 
     Args:
-        scenario: a :class:`~cmms_drake.scenario.Scenario`.
-        path: an :class:`~cmms_drake.path.ObjectPath`; default the scenario's
-            straight line.
+        system: a :class:`~cmms_drake.system.CooperativeSystem` (or a paper Scenario).
+        path: a :class:`~cmms_drake.pose_path.PosePath` or planar
+            :class:`~cmms_drake.path.ObjectPath`; default the system's.
+
+    Attributes:
+        path: the path as given; ``pose_path`` the same as a PosePath.
 
     Raises:
         UnreachableError: the path leaves an arm's workspace (checked on a
             uniform sample of s at construction).
     """
 
-    def __init__(self, scenario, path=None):
-        self.scenario = scenario
-        if path is not None and not isinstance(path, ObjectPath):
-            raise CmmsError(f"path must be a cmms_drake.ObjectPath, got {type(path).__name__}")
-        self.path = path or StraightLinePath(scenario.path_start, scenario.path_end)
-        self.model = build_plant(scenario)
+    def __init__(self, system, path=None):
+        self.system = as_system(system)
+        if path is not None and not isinstance(path, (ObjectPath, PosePath)):
+            raise CmmsError(f"path must be a cmms_drake.ObjectPath or PosePath, got {type(path).__name__}")
+        self.path = self.system.path if path is None else path
+        self.pose_path = as_pose_path(self.path)
+        self.model = build_plant(self.system)
         self.plant = self.model.plant
         self.context = self.plant.CreateDefaultContext()
-        geometries = [self.model.arm_geometry(i, scenario.base_positions[i]) for i in range(NUM_ARMS)]
-        self.joint_path = JointPath(self.path, geometries, grasp_offsets(scenario),
-                                    scenario.tip_angles, scenario.elbow_signs)
+        self.slices = self.model.joint_slices()
+        self.joint_path = SystemJointPath([self._arm_path(k) for k in range(self.system.num_arms)])
         self.joint_path.check_reachable()
-        self._arm_v = [self.model.arm_velocity_indices(i) for i in range(NUM_ARMS)]
+        self._arm_v = np.concatenate([self.model.arm_velocity_indices(k) for k in range(self.system.num_arms)])
+        self._arm_q = np.concatenate([self.model.arm_position_indices(k) for k in range(self.system.num_arms)])
         start = self.model.bar.floating_velocities_start_in_v()
         self._bar_v = np.arange(start, start + 6)
-        self._arm_index = np.array(self._arm_v)
-        self._soft = scenario.contact == "soft"
-        self._offsets = grasp_offsets(scenario)
-        # The point of each tip frame whose Jacobian J_i is: the object's centre of
-        # mass (rigid contact) or the tip itself, the grasp point (soft contact).
-        self._p_TP = [np.zeros(3) if self._soft else tip_to_bar(scenario, arm).translation()
-                      for arm in range(NUM_ARMS)]
+        self._soft = self.system.contact == "soft"
+        # The point of each end-effector frame whose Jacobian J_i is: the object's centre
+        # of mass (rigid contact) or the frame's origin, the grasp point (soft contact).
+        self._p_EP = [np.zeros(3) if self._soft else arm.grasp.translation() for arm in self.system.arms]
+
+    def _arm_path(self, k):
+        arm = self.system.arms[k]
+        if arm.planar_elbow_sign is not None and isinstance(self.pose_path, PlanarPosePath):
+            return PlanarArmPath(self.pose_path, self.model.arm_geometry(k), arm.grasp, arm.planar_elbow_sign,
+                                 arm.label(k))
+        from cmms_drake.continuation import ContinuationJointPath
+        return ContinuationJointPath(self.plant, self.model.arms[k], self.model.tips[k], arm.grasp,
+                                     self.pose_path, arm.nominal_positions, arm.label(k))
+
+    @property
+    def num_joints(self):
+        """n, the joints of all arms."""
+        return self._arm_v.size
 
     def evaluate(self, s):
         """The :class:`DynamicsCoefficients` at ``s`` in [0, 1]."""
@@ -140,30 +157,34 @@ class PathDynamics:
     def evaluate_many(self, s):
         """A list of :class:`DynamicsCoefficients`, one per value of ``s`` (m,), in [0, 1]."""
         s = np.array([check_path_parameter(value) for value in np.atleast_1d(s)])
-        points = self.path.evaluate_many(s)
+        points = self.pose_path.evaluate_many(s)
         joints = self.joint_path.evaluate_many(s)
         V1, V2 = self._path_velocities(points, joints.dq, joints.ddq)
-        frames = path_frame_matrices(points.dp)
-        B = np.tile(np.eye(6), (NUM_ARMS, 1, 1))
-        arm, bar = self._arm_index, self._bar_v
+        frames = wrench_frames(self.pose_path.path_frames(points))
+        B = np.tile(np.eye(6), (self.system.num_arms, 1, 1))
+        arm, bar = self._arm_v, self._bar_v
         result = []
         for k in range(s.size):
-            X_WB = plane_to_world(points.p[k], points.theta[k])
-            a_all, b_all, g_all, J, B_k = self._drake_terms(joints.q[k], X_WB, V1[k], V2[k], B)
+            X_WO = RigidTransform(RotationMatrix(points.R[k]), points.p[k])
+            a_all, b_all, g_all, J, B_k = self._drake_terms(joints.q[k], X_WO, V1[k], V2[k], B)
             result.append(DynamicsCoefficients(
                 s[k], joints.q[k], joints.dq[k], joints.ddq[k], a_all[arm], b_all[arm], g_all[arm], J, B_k,
-                a_all[bar], b_all[bar], g_all[bar], frames[k]))
+                a_all[bar], b_all[bar], g_all[bar], frames[k], self.slices))
         return result
 
-    def _drake_terms(self, q, X_WB, v1, v2, B):
-        """M v1, M v2 + C(q, v1) v1, -tau_g (nv each), J (2, 6, 3) and B (2, 6, 6) from the plant."""
+    def _set_positions(self, context, q, X_WO):
+        positions = self.plant.GetPositions(context).copy()
+        positions[self._arm_q] = q
+        self.plant.SetPositions(context, positions)
+        self.plant.SetFloatingBaseBodyPoseInWorldFrame(context, self.model.bar, X_WO)
+
+    def _drake_terms(self, q, X_WO, v1, v2, B):
+        """M v1, M v2 + C(q, v1) v1, -tau_g (nv each), J (K of (6, n_i)) and B (K, 6, 6) from the plant."""
         plant, context = self.plant, self.context
-        for arm in range(NUM_ARMS):
-            plant.SetPositions(context, self.model.arms[arm], q[arm])
-        plant.SetFloatingBaseBodyPoseInWorldFrame(context, self.model.bar, X_WB)
+        self._set_positions(context, q, X_WO)
         plant.SetVelocities(context, v1)
         mass = plant.CalcMassMatrix(context)
-        J, B = self._contact_maps(X_WB, B)
+        J, B = self._contact_maps(X_WO, B)
         return (mass @ v1, mass @ v2 + plant.CalcBiasTerm(context),
                 -plant.CalcGravityGeneralizedForces(context), J, B)
 
@@ -171,46 +192,42 @@ class PathDynamics:
         """Set q and v of the motion (s, sdot, sddot) in ``context``; return vdot (nv,).
 
         ``coefficients`` are those of s (from :meth:`evaluate_many`); the object
-        path's derivatives come from ``self.path``.
+        path's derivatives come from ``self.pose_path``.
         """
-        plant, c = self.plant, coefficients
-        points = self.path.evaluate_many([c.s])
+        c = coefficients
+        points = self.pose_path.evaluate_many([c.s])
         V1, V2 = self._path_velocities(points, c.dq[None], c.ddq[None])
-        for arm in range(NUM_ARMS):
-            plant.SetPositions(context, self.model.arms[arm], c.q[arm])
-        plant.SetFloatingBaseBodyPoseInWorldFrame(
-            context, self.model.bar, plane_to_world(points.p[0], points.theta[0]))
-        plant.SetVelocities(context, V1[0] * sdot)
+        self._set_positions(context, c.q, RigidTransform(RotationMatrix(points.R[0]), points.p[0]))
+        self.plant.SetVelocities(context, V1[0] * sdot)
         return V1[0] * sddot + V2[0] * sdot ** 2
 
     def _path_velocities(self, points, dq, ddq):
         """d(v)/ds and d^2(v)/ds^2 of the plant's generalized velocities, each (m, nv)."""
         m, nv = dq.shape[0], self.plant.num_velocities()
         V1, V2 = np.zeros((m, nv)), np.zeros((m, nv))
-        for arm, index in enumerate(self._arm_v):
-            V1[:, index], V2[:, index] = dq[:, arm], ddq[:, arm]
-        for V, angle, position in ((V1, points.dtheta, points.dp), (V2, points.ddtheta, points.ddp)):
-            V[:, self._bar_v[:3]] = angle[:, None] * PLANE_NORMAL
-            V[:, self._bar_v[3:]] = np.column_stack([position[:, 0], np.zeros(m), position[:, 1]])
+        V1[:, self._arm_v], V2[:, self._arm_v] = dq, ddq
+        V1[:, self._bar_v], V2[:, self._bar_v] = points.V, points.A
         return V1, V2
 
-    def _contact_maps(self, X_WB, B):
-        """J (2, 6, 3) and B (2, 6, 6): ``B`` itself for rigid contact, else a copy with S_i."""
+    def _contact_maps(self, X_WO, B):
+        """J (K of (6, n_i)) and B (K, 6, 6): ``B`` itself for rigid contact, else a copy with S_i."""
         plant, context, world = self.plant, self.context, self.plant.world_frame()
-        J = np.empty((NUM_ARMS, 6, 3))
+        J = []
         B = B.copy() if self._soft else B
-        for arm, tip in enumerate(self.model.tips):
+        for k, tip in enumerate(self.model.tips):
             full = plant.CalcJacobianSpatialVelocity(
-                context, JacobianWrtVariable.kV, tip, self._p_TP[arm], world, world)
-            J[arm] = full[:, self._arm_v[arm]]
+                context, JacobianWrtVariable.kV, tip, self._p_EP[k], world, world)
+            J.append(full[:, self._arm_v[self.slices[k]]])
             if self._soft:
-                r = X_WB.rotation() @ plane_vector_to_world(self._offsets[arm])
-                B[arm, :3, 3:] = skew(r)
-        return J, B
+                r = tip.CalcPoseInWorld(context).translation() - X_WO.translation()
+                B[k, :3, 3:] = skew(r)
+        return tuple(J), B
 
 
 def check_speed(sdot, s=None):
     """``sdot`` as a non-negative finite float, or the package's error."""
+    if isinstance(sdot, bool):
+        raise CmmsError(f"path speed sdot must be a number, got {sdot!r}")
     try:
         value = float(sdot)
     except (TypeError, ValueError):

@@ -1,4 +1,4 @@
-"""Joint paths q_i(s), q_i'(s), q_i''(s) of both arms from the object path (closed-form IK).
+"""Joint paths q_i(s), q_i'(s), q_i''(s) of the arms from the object path: the planar closed form.
 
 Each arm is a planar 3R chain in the paper's plane. Its tip (the end of link 3)
 holds a grasp point of the object with link 3 at a fixed angle to the object,
@@ -11,7 +11,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cmms_drake.errors import UnreachableError
+from pydrake.math import RotationMatrix
+
+from cmms_drake.errors import CmmsError, UnreachableError
 
 _TURN = np.array([[0.0, -1.0], [1.0, 0.0]])  # +90 deg rotation in the plane
 #: |sin q2| below this is a stretched or folded elbow: the task Jacobian is singular.
@@ -26,7 +28,8 @@ class ArmGeometry(NamedTuple):
 
 
 class JointPathPoint(NamedTuple):
-    """Joint path of both arms at one s: q, q', q'' each shape (2, 3) (rad, rad, rad)."""
+    """Joint path of all arms, stacked: q, q', q'' each shape (n,) at one s, (m, n) at m
+    (rad, rad per unit s, rad per unit s^2)."""
 
     q: np.ndarray
     dq: np.ndarray
@@ -63,7 +66,7 @@ def inverse_kinematics(geometry, elbow_sign, x, dx, ddx, s, arm):
         geometry: the arm's :class:`ArmGeometry`.
         elbow_sign: +1 for q2 > 0, -1 for q2 < 0.
         x, dx, ddx: tip task (x, y, phi) and its s-derivatives, shape (m, 3).
-        s: the m path parameters, for error messages; arm: counted from 1.
+        s: the m path parameters, for error messages; arm: the arm's name.
 
     Returns:
         (q, dq, ddq), each shape (m, 3).
@@ -79,14 +82,14 @@ def inverse_kinematics(geometry, elbow_sign, x, dx, ddx, s, arm):
     if out.any():
         k = int(np.argmax(out))
         raise UnreachableError(
-            f"arm {arm} cannot reach the grasp at s = {s[k]:.6g}: its wrist at "
+            f"{arm} cannot reach the grasp at s = {s[k]:.6g}: its wrist at "
             f"{tuple(np.round(wrist[k] + geometry.base, 6))} m is {np.linalg.norm(wrist[k]):.6g} m "
             f"from the base, outside [{abs(l1 - l2):.6g}, {l1 + l2:.6g}] m")
     q2 = elbow_sign * np.arccos(c2)
     singular = np.abs(np.sin(q2)) < SINGULAR_SIN_Q2
     if singular.any():
         k = int(np.argmax(singular))
-        raise UnreachableError(f"arm {arm} is singular at s = {s[k]:.6g} (q2 = {q2[k]:.6g} rad)")
+        raise UnreachableError(f"{arm} is singular at s = {s[k]:.6g} (q2 = {q2[k]:.6g} rad)")
     q1 = np.arctan2(wrist[:, 1], wrist[:, 0]) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
     q = np.column_stack([q1, q2, phi - q1 - q2])
     jacobian, drift = _task_jacobian(geometry.lengths, q)
@@ -111,41 +114,66 @@ def _task_jacobian(lengths, q):
     return jacobian, drift
 
 
-class JointPath:
-    """q_i(s) of both arms that carry the object along ``path`` (paper Sec. 2.2).
+class PlanarArmPath:
+    """q(s), q'(s), q''(s) of one planar 3R arm along a planar path, by closed-form IK.
+
+    The arm's end-effector frame holds the object at a grasp that lies in the paper's
+    plane: the grasp point ``offset`` in the object's frame and link 3's angle
+    ``tip_angle`` relative to the object.
 
     Args:
-        path: an :class:`~cmms_drake.path.ObjectPath`.
-        geometries: an :class:`ArmGeometry` per arm.
-        grasp_offsets: grasp point of each arm in the object's frame, shape (2, 2), m.
-        tip_angles: angle of link 3 of each arm relative to the object, rad.
-        elbow_signs: +1/-1 per arm.
+        path: a :class:`~cmms_drake.pose_path.PlanarPosePath`.
+        geometry: the arm's :class:`ArmGeometry`.
+        grasp: X_EO, the object's pose in the arm's end-effector frame (``RigidTransform``).
+        elbow_sign: +1 for q2 > 0, -1 for q2 < 0.
+        arm: the arm's name, for messages.
     """
 
-    def __init__(self, path, geometries, grasp_offsets, tip_angles, elbow_signs):
-        self.path = path
-        self.geometries = tuple(geometries)
-        self.grasp_offsets = np.asarray(grasp_offsets, dtype=float)
-        self.tip_angles = tuple(float(a) for a in tip_angles)
-        self.elbow_signs = tuple(elbow_signs)
+    def __init__(self, path, geometry, grasp, elbow_sign, arm):
+        self.path, self.geometry, self.elbow_sign, self.arm = path, geometry, elbow_sign, arm
+        self.offset, self.tip_angle = planar_grasp(grasp, arm)
 
     def evaluate_many(self, s):
-        """q, q', q'' of both arms at the path parameters ``s`` (m,): each shape (m, 2, 3).
+        """(q, q', q''), each shape (m, 3), at the path parameters ``s`` (m,)."""
+        point = self.path.planar.evaluate_many(s)
+        return inverse_kinematics(self.geometry, self.elbow_sign, *grasp_task(point, self.offset, self.tip_angle),
+                                  s=s, arm=self.arm)
+
+
+def planar_grasp(grasp, arm):
+    """(offset (2,), tip angle) of a grasp X_EO that lies in the paper's plane, or the package's error."""
+    X_OE = grasp.inverse()
+    R, p = X_OE.rotation().matrix(), X_OE.translation()
+    angle = float(np.arctan2(R[2, 0], R[0, 0]))
+    expected = RotationMatrix.MakeYRotation(-angle).matrix()
+    if abs(p[1]) > 1e-12 or not np.allclose(R, expected, atol=1e-12):
+        raise CmmsError(f"{arm}: the closed-form planar IK needs a grasp in the paper's plane "
+                        "(Drake's x-z plane, turned about y); give planar_elbow_sign=None to use Drake's IK")
+    return np.array([p[0], p[2]]), angle
+
+
+class SystemJointPath:
+    """The joint paths of all arms, stacked (arm 1's joints, then arm 2's, ...), paper Sec. 2.2.
+
+    Args:
+        arm_paths: one per arm, each with ``evaluate_many(s) -> (q, q', q'')`` of shape (m, n_i).
+    """
+
+    def __init__(self, arm_paths):
+        self.arm_paths = tuple(arm_paths)
+
+    def evaluate_many(self, s):
+        """q, q', q'' of all arms at the path parameters ``s`` (m,): each shape (m, n).
 
         Raises:
             UnreachableError: naming the first unreachable s and the arm.
         """
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        point = self.path.evaluate_many(s)
-        rows = []
-        for arm, (geometry, offset, angle, sign) in enumerate(
-                zip(self.geometries, self.grasp_offsets, self.tip_angles, self.elbow_signs)):
-            task = grasp_task(point, offset, angle)
-            rows.append(inverse_kinematics(geometry, sign, *task, s=s, arm=arm + 1))
-        return JointPathPoint(*(np.stack(parts, axis=1) for parts in zip(*rows)))
+        parts = [arm.evaluate_many(s) for arm in self.arm_paths]
+        return JointPathPoint(*(np.concatenate(kind, axis=1) for kind in zip(*parts)))
 
     def evaluate(self, s):
-        """The :class:`JointPathPoint` at one ``s``: q, q', q'' each shape (2, 3)."""
+        """The :class:`JointPathPoint` at one ``s``: q, q', q'' each shape (n,)."""
         return JointPathPoint(*(part[0] for part in self.evaluate_many([s])))
 
     def check_reachable(self, num_samples=201):

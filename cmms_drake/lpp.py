@@ -1,8 +1,8 @@
 """The linear program of paper Sec. 3.3 (eq. 10-13): exact extreme path accelerations.
 
-At a path point s the decision variables are x = [tau (6), F (12), sddot, sdot^2]
-(two arms, 3 joints each, a 6-D wrench per arm; sdot^2 is a variable so that
-the same program serves a phase-plane point and a planning stage):
+At a path point s the decision variables are x = [tau (n), F (6 K), sddot, sdot^2]
+(K arms with n joints in all, a 6-D wrench per arm; sdot^2 is a variable so
+that the same program serves a phase-plane point and a planning stage):
 
     min / max  sddot  (or sdot^2)                                     (10)
     tau - J^T F - a sddot - b sdot^2 = g                              (11, arms)
@@ -22,16 +22,30 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.solvers import ClpSolver, MathematicalProgram, SolutionResult
 
-from cmms_drake.model import NUM_ARMS
-
-NUM_JOINTS = 3
-_TAU, _F = NUM_ARMS * NUM_JOINTS, NUM_ARMS * 6
 #: Torque bound used to tell torque infeasibility from internal-force infeasibility.
 _RELAXED_TORQUE = 1e9
 
 
+class LpShape(NamedTuple):
+    """The sizes of the program: each arm's slice of the joint vector, (K,)."""
+
+    slices: tuple
+
+    @property
+    def num_arms(self):
+        return len(self.slices)
+
+    @property
+    def num_joints(self):
+        return self.slices[-1].stop
+
+    @property
+    def num_wrench(self):
+        return 6 * len(self.slices)
+
+
 class LppSolution(NamedTuple):
-    """One solve: the optimal sddot (1/s^2) and sdot^2 (1/s^2), torques (2, 3) N m, wrenches (2, 6).
+    """One solve: the optimal sddot (1/s^2) and sdot^2 (1/s^2), torques (n,) N m, wrenches (K, 6).
 
     Where the objective is unbounded (+-inf) the other fields are None.
     """
@@ -58,11 +72,11 @@ class _LazySolution:
 
     @property
     def torques(self):
-        return self._result.GetSolution(self._variables[2]).reshape(NUM_ARMS, NUM_JOINTS)
+        return self._result.GetSolution(self._variables[2])
 
     @property
     def wrenches(self):
-        return self._result.GetSolution(self._variables[3]).reshape(NUM_ARMS, 6)
+        return self._result.GetSolution(self._variables[3]).reshape(-1, 6)
 
 
 class LppStatus(NamedTuple):
@@ -77,12 +91,14 @@ class LppStatus(NamedTuple):
 class _PointBlock:
     """Variables and rows (11)-(13) of one path point inside the program."""
 
-    def __init__(self, prog, ux, limits, internal_bounds, soft_contact, load_split, name):
-        self.tau = prog.NewContinuousVariables(_TAU, f"tau{name}")
-        self.F = prog.NewContinuousVariables(_F, f"F{name}")
+    def __init__(self, prog, ux, shape, limits, internal_bounds, soft_contact, load_split, name):
+        self.shape = shape
+        n, nF = shape.num_joints, shape.num_wrench
+        self.tau = prog.NewContinuousVariables(n, f"tau{name}")
+        self.F = prog.NewContinuousVariables(nF, f"F{name}")
         self.torque_box = prog.AddBoundingBoxConstraint(-limits, limits, self.tau)
         if soft_contact:
-            for arm in range(NUM_ARMS):
+            for arm in range(shape.num_arms):
                 prog.AddBoundingBoxConstraint(0.0, 0.0, self.F[6 * arm:6 * arm + 3])
         self.internal = None
         if internal_bounds is not None:
@@ -91,62 +107,71 @@ class _PointBlock:
             self.lower, self.upper = lower[self.rows], upper[self.rows]
             if self.rows.size:
                 self.internal = prog.AddLinearConstraint(
-                    np.zeros((self.rows.size, _F)), self.lower, self.upper, self.F)
-        self.split = None if load_split is None else (float(load_split[0]),
+                    np.zeros((self.rows.size, nF)), self.lower, self.upper, self.F)
+        self.split = None if load_split is None else (np.asarray(load_split[0], dtype=float),
                                                       np.asarray(load_split[1], dtype=float))
         self.dynamics = prog.AddLinearEqualityConstraint(
-            np.zeros((12, _TAU + _F + 2)), np.zeros(12), np.concatenate([self.tau, self.F, ux]))
-        self.split_rows = None if load_split is None else prog.AddLinearEqualityConstraint(
-            np.zeros((6, 8)), np.zeros(6), np.concatenate([self.F[:6], ux]))
+            np.zeros((n + 6, n + nF + 2)), np.zeros(n + 6), np.concatenate([self.tau, self.F, ux]))
+        # The split fixes all wrenches but the last arm's, which eq. (6) then gives.
+        split_size = 6 * (shape.num_arms - 1)
+        self.split_rows = None if load_split is None or not split_size else prog.AddLinearEqualityConstraint(
+            np.zeros((split_size, split_size + 2)), np.zeros(split_size),
+            np.concatenate([self.F[:split_size], ux]))
 
     def load(self, c, u_shift):
         """Rows (11)-(12) for coefficients ``c`` at a point whose sddot is u and sdot^2 is x + u_shift u."""
-        A = np.zeros((12, _TAU + _F + 2))
-        A[:6, :_TAU] = np.eye(_TAU)
-        for arm in range(NUM_ARMS):
-            rows, cols = slice(3 * arm, 3 * arm + 3), slice(_TAU + 6 * arm, _TAU + 6 * arm + 6)
+        shape = self.shape
+        n, nF = shape.num_joints, shape.num_wrench
+        A = np.zeros((n + 6, n + nF + 2))
+        A[:n, :n] = np.eye(n)
+        for arm, rows in enumerate(shape.slices):
+            cols = slice(n + 6 * arm, n + 6 * arm + 6)
             A[rows, cols] = -c.J[arm].T
-            A[6:, cols] = c.B[arm]
+            A[n:, cols] = c.B[arm]
         # The point's sdot^2 is x + u_shift u; its sddot is u.
-        A[:6, -2] = -(c.a.ravel() + u_shift * c.b.ravel())
-        A[:6, -1] = -c.b.ravel()
-        A[6:, -2] = -(c.H + u_shift * c.c_v)
-        A[6:, -1] = -c.c_v
-        self.dynamics.evaluator().UpdateCoefficients(A, np.concatenate([c.g.ravel(), c.c_g]))
+        A[:n, -2] = -(c.a + u_shift * c.b)
+        A[:n, -1] = -c.b
+        A[n:, -2] = -(c.H + u_shift * c.c_v)
+        A[n:, -1] = -c.c_v
+        self.dynamics.evaluator().UpdateCoefficients(A, np.concatenate([c.g, c.c_g]))
         if self.internal is not None:
-            block = np.zeros((12, _F))
-            for arm in range(NUM_ARMS):
+            block = np.zeros((nF, nF))
+            for arm in range(shape.num_arms):
                 block[6 * arm:6 * arm + 6, 6 * arm:6 * arm + 6] = c.path_frame
             self.internal.evaluator().UpdateCoefficients(block[self.rows], self.lower, self.upper)
-        if self.split is not None:
-            alpha, eps = self.split
-            S = np.zeros((6, 8))  # [F_1, sddot, sdot^2]
-            S[:, :6] = np.eye(6)
-            S[:, -2] = -alpha * (c.H + u_shift * c.c_v)
-            S[:, -1] = -alpha * c.c_v
-            self.split_rows.evaluator().UpdateCoefficients(S, alpha * c.c_g + eps)
+        if self.split_rows is not None:
+            shares, eps = self.split
+            size = 6 * (shape.num_arms - 1)
+            S = np.zeros((size, size + 2))  # [F_1 .. F_{K-1}, sddot, sdot^2]: F_i = alpha_i P + eps_i
+            S[:, :size] = np.eye(size)
+            S[:, -2] = -np.kron(shares[:-1], c.H + u_shift * c.c_v)
+            S[:, -1] = -np.kron(shares[:-1], c.c_v)
+            self.split_rows.evaluator().UpdateCoefficients(
+                S, np.kron(shares[:-1], c.c_g) + eps[:-1].ravel())
 
 
 class LppProblem:
-    """The LP of eq. (10)-(13) for two arms, built once and updated in place.
+    """The LP of eq. (10)-(13) for K arms, built once and updated in place.
 
     Args:
-        torque_limits: shape (2, 3), N m (symmetric bounds).
-        internal_bounds: None, or (lower, upper), each shape (2, 6): bounds on
-            Lambda_i F_i (f_t, f_n, f_b, m_x, m_y, m_z), N and N m; +-inf
+        torque_limits: shape (n,), N m (symmetric bounds; inf where unbounded).
+        slices: each arm's slice of the joint vector, (K,).
+        internal_bounds: None, or (lower, upper), each shape (K, 6): bounds on
+            Lambda_i F_i (f_t, f_n, f_b, m_t, m_n, m_b), N and N m; +-inf
             where free. Only rows with a finite bound enter the program.
         soft_contact: if True the moment part of each F_i is zero (point contact).
-        load_split: None, or (alpha, eps_1 (6,)): adds F_1 = alpha P + eps_1,
+        load_split: None, or (alpha (K,), eps (K, 6)): adds F_i = alpha_i P + eps_i,
             the OLD model of eq. (29) as an LP (a cross-check of "fixed").
         interpolation: add the constraints of the next gridpoint (planning stages).
-        regularized: add slacks w >= |F_1 - F_2| so that :meth:`least_internal_wrenches`
+        regularized: add slacks w_i >= |F_i - mean_j F_j| so that :meth:`least_internal_wrenches`
             can pick, among the wrenches of a given (sddot, sdot^2), those with the
             least internal wrench (the LP's vertex solutions may squeeze the object hard).
     """
 
-    def __init__(self, torque_limits, internal_bounds=None, soft_contact=False, load_split=None,
+    def __init__(self, torque_limits, slices, internal_bounds=None, soft_contact=False, load_split=None,
                  interpolation=False, regularized=False):
         self._limits = np.asarray(torque_limits, dtype=float).ravel()
+        shape = LpShape(tuple(slices))
         prog = MathematicalProgram()
         self.u = prog.NewContinuousVariables(1, "sddot")
         self.x = prog.NewContinuousVariables(1, "sdot2")
@@ -156,17 +181,18 @@ class LppProblem:
         self._line = prog.AddLinearConstraint(np.array([[0.0, 1.0]]), [-np.inf], [np.inf], ux)
         self._blocks = []
         for name in ("", "_next")[:1 + bool(interpolation)]:
-            self._blocks.append(_PointBlock(prog, ux, self._limits, internal_bounds, soft_contact,
+            self._blocks.append(_PointBlock(prog, ux, shape, self._limits, internal_bounds, soft_contact,
                                             load_split, name))
         self.interpolation = bool(interpolation)
         cost_variables = ux
         if regularized:
-            F = self._blocks[0].F
-            self._w = prog.NewContinuousVariables(6, "w")
-            I = np.eye(6)
-            for sign in (1.0, -1.0):  # +-(F_1 - F_2) - w <= 0
-                prog.AddLinearConstraint(np.hstack([sign * I, -sign * I, -I]), np.full(6, -np.inf),
-                                         np.zeros(6), np.concatenate([F[:6], F[6:], self._w]))
+            nF = shape.num_wrench
+            self._w = prog.NewContinuousVariables(nF, "w")
+            # F_i - mean_j F_j, stacked: (I - 1 1^T / K) kron I_6.
+            internal = np.kron(np.eye(shape.num_arms) - 1.0 / shape.num_arms, np.eye(6))
+            for sign in (1.0, -1.0):  # +-(F_i - mean F) - w_i <= 0
+                prog.AddLinearConstraint(np.hstack([sign * internal, -np.eye(nF)]), np.full(nF, -np.inf),
+                                         np.zeros(nF), np.concatenate([self._blocks[0].F, self._w]))
             cost_variables = np.concatenate([ux, self._w])
         self._cost = prog.AddLinearCost(np.zeros(cost_variables.size), 0.0, cost_variables)
         self.prog = prog
@@ -217,7 +243,7 @@ class LppProblem:
         self.set_next_x(-np.inf, np.inf)
 
     def least_internal_wrenches(self, coefficients, x, u):
-        """Wrenches (2, 6) at (sdot^2, sddot) = (x, u) minimizing sum |F_1 - F_2|, or None
+        """Wrenches (K, 6) at (sdot^2, sddot) = (x, u) minimizing sum_i |F_i - mean F|, or None
         if (x, u) is not admissible."""
         self._load_point(coefficients, x)
         return self._least_internal_at(u)
@@ -231,7 +257,7 @@ class LppProblem:
         self._u_box.evaluator().set_bounds([-np.inf], [np.inf])
         if result.get_solution_result() != SolutionResult.kSolutionFound:
             return None
-        return result.GetSolution(self._blocks[0].F).reshape(NUM_ARMS, 6)
+        return result.GetSolution(self._blocks[0].F).reshape(-1, 6)
 
     def solve(self, coefficients, sdot):
         """Minimum and maximum sddot at the phase-plane point (s, sdot) (eq. 10)."""
@@ -267,26 +293,31 @@ class TorqueRatioProgram:
     exactly where (x, u) is admissible (13).
 
     Args:
-        torque_limits: shape (2, 3), N m; the other arguments as for :class:`LppProblem`.
+        torque_limits: shape (n,), N m (unbounded joints, inf, do not count); the other
+            arguments as for :class:`LppProblem`.
     """
 
-    def __init__(self, torque_limits, internal_bounds=None, soft_contact=False, load_split=None):
+    def __init__(self, torque_limits, slices, internal_bounds=None, soft_contact=False, load_split=None):
         limits = np.asarray(torque_limits, dtype=float).ravel()
+        shape = LpShape(tuple(slices))
         prog = MathematicalProgram()
         ux = prog.NewContinuousVariables(2, "ux")
         self._ux = prog.AddBoundingBoxConstraint(np.zeros(2), np.zeros(2), ux)
-        self._block = _PointBlock(prog, ux, np.full(_TAU, np.inf), internal_bounds, soft_contact,
-                                  load_split, "")
+        self._block = _PointBlock(prog, ux, shape, np.full(limits.size, np.inf), internal_bounds,
+                                  soft_contact, load_split, "")
         self._r = prog.NewContinuousVariables(1, "r")
-        scaled = np.hstack([np.eye(_TAU), -limits[:, None]])
+        prog.AddBoundingBoxConstraint(0.0, np.inf, self._r)
+        bounded = np.flatnonzero(np.isfinite(limits))
+        scaled = np.hstack([np.eye(limits.size)[bounded], -limits[bounded, None]])
         for sign in (1.0, -1.0):  # +-tau_j - r tau_j^+ <= 0
-            prog.AddLinearConstraint(scaled * [[sign] * _TAU + [1.0]], np.full(_TAU, -np.inf),
-                                     np.zeros(_TAU), np.concatenate([self._block.tau, self._r]))
+            prog.AddLinearConstraint(scaled * np.append(np.full(limits.size, sign), 1.0),
+                                     np.full(bounded.size, -np.inf), np.zeros(bounded.size),
+                                     np.concatenate([self._block.tau, self._r]))
         prog.AddLinearCost(np.ones(1), 0.0, self._r)
         self.prog, self._solver = prog, ClpSolver()
 
     def ratio(self, coefficients, x, u):
-        """(r, torques (2, 3) N m, wrenches (2, 6)) at sdot^2 = x (1/s^2), sddot = u (1/s^2);
+        """(r, torques (n,) N m, wrenches (K, 6)) at sdot^2 = x (1/s^2), sddot = u (1/s^2);
         None if no wrenches within the force constraints supply the object's motion."""
         self._block.load(coefficients, 0.0)
         self._ux.evaluator().set_bounds([u, x], [u, x])
@@ -294,5 +325,5 @@ class TorqueRatioProgram:
         if result.get_solution_result() != SolutionResult.kSolutionFound:
             return None
         return (float(result.GetSolution(self._r)[0]),
-                result.GetSolution(self._block.tau).reshape(NUM_ARMS, NUM_JOINTS),
-                result.GetSolution(self._block.F).reshape(NUM_ARMS, 6))
+                result.GetSolution(self._block.tau),
+                result.GetSolution(self._block.F).reshape(-1, 6))

@@ -1,32 +1,34 @@
-"""The Drake model: both arms at the scenario's bases and the bar, in the world x-z plane.
+"""The Drake model of a cooperative system: its arms welded at their bases and the object.
 
-The paper's plane (x right, y up) is Drake's world x-z plane: a point (x, y)
-is the world point (x, 0, y), and an angle theta (counter-clockwise in the
-paper) is a rotation by -theta about world y, which is a rotation by +theta
-about the joints' axis (0, -1, 0). Gravity is Drake's default (0, 0, -9.81),
-the paper's (0, -9.81).
+:func:`add_cmms_model` adds a :class:`~cmms_drake.system.CooperativeSystem`
+(or a paper :class:`~cmms_drake.scenario.Scenario`) to a plant: each arm parsed
+from its model file (:func:`cmms_drake.robots.load_arm`), the object as a free
+body whose frame O is at its centre of mass, or welded to one arm's
+end-effector frame (a fixed load split). :func:`joint_limits` resolves each
+joint's effort, velocity and acceleration limits (the model's unless overridden).
 
-The arm comes from ``models/planar_3r_arm.sdf`` (``package://cmms_drake/``);
-the bar is made from the scenario (its mass and grasp separation can be
-overridden) with frames ``grasp_1`` and ``grasp_2`` at the grasp points.
+The shipped models live in ``models/`` (``package://cmms_drake/...``); the
+paper's arm is ``planar_3r_arm.sdf``. The paper's plane is Drake's x-z plane
+(:mod:`cmms_drake.plane`).
 """
 
 from importlib import resources
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.geometry import Box
-from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.parsing import Parser
+from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import FixedOffsetFrame, SpatialInertia
+from pydrake.multibody.tree import FixedOffsetFrame
 
+from cmms_drake.errors import CmmsError
 from cmms_drake.kinematics import ArmGeometry
+from cmms_drake.plane import (PAPER_AXES_IN_WORLD, PLANE_NORMAL, plane_to_world,  # noqa: F401 (re-exported)
+                              plane_vector_to_world)
+from cmms_drake.robots import arm_joints, load_arm
+from cmms_drake.system import FROM_MODEL, as_system
 
 ARM_URL = "package://cmms_drake/planar_3r_arm.sdf"
 ARM_JOINTS = ("joint1", "joint2", "joint3")
-NUM_ARMS = 2
-BAR_COLOR = np.array([0.85, 0.2, 0.2, 1.0])
 
 
 def models_directory():
@@ -40,36 +42,16 @@ def add_package_path(parser):
         parser.package_map().Add("cmms_drake", models_directory())
 
 
-def plane_to_world(xy, theta=0.0):
-    """Pose in the world of a frame at paper-plane point ``xy`` (m) turned by ``theta`` (rad)."""
-    return RigidTransform(RotationMatrix.MakeYRotation(-theta), [xy[0], 0.0, xy[1]])
-
-
-def plane_vector_to_world(v):
-    """A paper-plane vector (2,) as a world vector (3,)."""
-    return np.array([v[0], 0.0, v[1]])
-
-
-#: The plane's normal (the paper's z axis, out of the page) as a world vector.
-PLANE_NORMAL = np.array([0.0, -1.0, 0.0])
-
-
-def grasp_offsets(scenario):
-    """Grasp point of each arm in the bar's frame, shape (2, 2), m: (-d/2, 0) and (+d/2, 0)."""
-    half = 0.5 * scenario.grasp_separation
-    return np.array([[-half, 0.0], [half, 0.0]])
-
-
 class CmmsModel(NamedTuple):
     """Handles into a plant made by :func:`add_cmms_model`.
 
     Attributes:
         plant: the MultibodyPlant.
-        arms: the two arms' ModelInstanceIndex.
-        bar: the bar's RigidBody.
-        tips: each arm's "tip" Frame.
-        grasps: the bar's "grasp_1" and "grasp_2" Frames.
-        welded_to: None, or the arm index (0 or 1) the bar is welded to.
+        arms: each arm's ModelInstanceIndex, (K,).
+        bar: the object's RigidBody (its frame is O, at the centre of mass).
+        tips: each arm's end-effector Frame E, (K,).
+        grasps: frames on the object at each arm's grasp, X_OE, (K,).
+        welded_to: None, or the arm index the object is welded to.
     """
 
     plant: MultibodyPlant
@@ -79,85 +61,178 @@ class CmmsModel(NamedTuple):
     grasps: tuple
     welded_to: object
 
+    def arm_joints(self, arm):
+        """The joints of arm ``arm`` that move (one or more DoF), in velocity order."""
+        return arm_joints(self.plant, self.arms[arm])
+
     def arm_velocity_indices(self, arm):
-        """Indices of arm ``arm``'s joints in the plant's generalized velocities, shape (3,)."""
-        return np.array([self.plant.GetJointByName(name, self.arms[arm]).velocity_start()
-                         for name in ARM_JOINTS])
+        """Indices of arm ``arm``'s joints in the plant's generalized velocities, shape (n_i,)."""
+        return np.array([j.velocity_start() for j in self.arm_joints(arm)], dtype=int)
+
+    def arm_position_indices(self, arm):
+        """Indices of arm ``arm``'s joints in the plant's generalized positions, shape (n_i,)."""
+        return np.array([j.position_start() for j in self.arm_joints(arm)], dtype=int)
 
     def actuation_indices(self, arm):
-        """Indices of arm ``arm``'s actuators in the plant's actuation vector, shape (3,)."""
-        return np.array([self.plant.GetJointActuatorByName(name, self.arms[arm]).input_start()
-                         for name in ARM_JOINTS])
+        """Indices of arm ``arm``'s actuators in the plant's actuation vector, shape (n_i,)."""
+        by_joint = actuators_by_joint(self.plant)
+        return np.array([by_joint[j.index()].input_start() for j in self.arm_joints(arm)], dtype=int)
 
-    def arm_geometry(self, arm, base):
-        """The :class:`~cmms_drake.kinematics.ArmGeometry` of arm ``arm`` read from the model."""
-        plant, instance = self.plant, self.arms[arm]
-        offsets = [plant.GetJointByName(name, instance).frame_on_parent()
-                   .GetFixedPoseInBodyFrame().translation()[0] for name in ARM_JOINTS[1:]]
-        tip = plant.GetFrameByName("tip", instance).GetFixedPoseInBodyFrame().translation()[0]
-        return ArmGeometry(np.array(base, dtype=float), np.array(offsets + [tip]))
+    def joint_slices(self):
+        """Each arm's slice of the stacked joint vector (arm 1's joints, then arm 2's, ...)."""
+        counts = [len(self.arm_joints(arm)) for arm in range(len(self.arms))]
+        ends = np.cumsum(counts)
+        return tuple(slice(int(end - n), int(end)) for n, end in zip(counts, ends))
+
+    def arm_geometry(self, arm):
+        """The :class:`~cmms_drake.kinematics.ArmGeometry` of a planar 3R arm ``arm``: its base
+        in the paper's plane and link lengths read from the model's joint offsets and tip."""
+        plant, joints = self.plant, self.arm_joints(arm)
+        X_WB = joints[0].frame_on_parent().CalcPoseInWorld(plant.CreateDefaultContext())
+        offsets = [j.frame_on_parent().GetFixedPoseInBodyFrame().translation()[0] for j in joints[1:]]
+        tip = self.tips[arm].GetFixedPoseInBodyFrame().translation()[0]
+        return ArmGeometry(np.array([X_WB.translation()[0], X_WB.translation()[2]]),
+                           np.array(offsets + [tip]))
 
 
-def add_cmms_model(plant, scenario, weld_object_to=None):
-    """Add both arms and the bar of ``scenario`` to a plant that is not yet finalized.
+def add_cmms_model(plant, system, weld_object_to=None):
+    """Add the arms and the object of ``system`` to a plant that is not yet finalized.
 
     Args:
         plant: a MultibodyPlant (with or without a SceneGraph).
-        scenario: a :class:`~cmms_drake.scenario.Scenario`.
-        weld_object_to: None (the bar is a free body) or 0 / 1: the bar is
-            welded to that arm's tip at its grasp (a fixed load split).
+        system: a :class:`~cmms_drake.system.CooperativeSystem` or a paper Scenario.
+        weld_object_to: None (the object is a free body) or an arm index: the object
+            is welded to that arm's end-effector frame at its grasp (a fixed load split).
 
     Returns:
-        A :class:`CmmsModel`. The arms' actuators get the scenario's torque
-        limits as effort limits; the bar's default pose is the path start.
+        A :class:`CmmsModel`. Effort limits given in the system are set on the arms'
+        actuators; the object's default pose is the path's start; gravity is the system's.
     """
-    parser = Parser(plant)
-    parser.SetAutoRenaming(True)
-    add_package_path(parser)
+    system = as_system(system)
     arms, tips = [], []
-    for arm in range(NUM_ARMS):
-        (instance,) = parser.AddModels(url=ARM_URL)
-        plant.RenameModelInstance(instance, f"arm{arm + 1}")
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", instance),
-                         plane_to_world(scenario.base_positions[arm]))
-        for name, limit in zip(ARM_JOINTS, scenario.torque_limits[arm]):
-            plant.GetJointActuatorByName(name, instance).set_effort_limit(limit)
+    for k, arm in enumerate(system.arms):
+        instance = load_arm(plant, arm.model, arm.label(k).replace(" ", ""), arm.base_pose,
+                            package_paths={"cmms_drake": models_directory(), **dict(arm.package_paths)},
+                            base_frame=arm.base_frame)
+        if not plant.HasFrameNamed(arm.end_effector_frame, instance):
+            raise CmmsError(f"{arm.label(k)} has no frame named {arm.end_effector_frame!r} "
+                            f"(its model {arm.model})")
         arms.append(instance)
-        tips.append(plant.GetFrameByName("tip", instance))
-    bar, grasps = _add_bar(plant, scenario)
+        tips.append(plant.GetFrameByName(arm.end_effector_frame, instance))
+    bar = _add_object(plant, system.object)
+    grasps = [plant.AddFrame(FixedOffsetFrame(f"grasp_{k + 1}", bar.body_frame(), arm.grasp.inverse()))
+              for k, arm in enumerate(system.arms)]
     if weld_object_to is None:
-        plant.SetDefaultFloatingBaseBodyPose(bar, plane_to_world(scenario.path_start))
+        plant.SetDefaultFloatingBaseBodyPose(bar, system.pose_path.pose(0.0))
     else:
-        plant.WeldFrames(tips[weld_object_to], bar.body_frame(),
-                         tip_to_bar(scenario, weld_object_to))
-    return CmmsModel(plant, tuple(arms), bar, tuple(tips), tuple(grasps), weld_object_to)
+        plant.WeldFrames(tips[weld_object_to], bar.body_frame(), system.arms[weld_object_to].grasp)
+    plant.mutable_gravity_field().set_gravity_vector(np.array(system.gravity))
+    model = CmmsModel(plant, tuple(arms), bar, tuple(tips), tuple(grasps), weld_object_to)
+    _set_effort_limits(model, system)
+    return model
 
 
-def tip_to_bar(scenario, arm):
-    """X_TB: the bar's frame in arm ``arm``'s tip frame for the scenario's rigid grasp."""
-    X_BT = plane_to_world(grasp_offsets(scenario)[arm], scenario.tip_angles[arm])
-    return X_BT.inverse()
+def _add_object(plant, carried):
+    instance = plant.AddModelInstance(carried.name)
+    body = plant.AddRigidBody(carried.name, instance, carried.spatial_inertia())
+    if carried.geometry is not None and plant.geometry_source_is_registered():
+        plant.RegisterVisualGeometry(body, RigidTransform(), carried.geometry, f"{carried.name}_visual",
+                                     np.array(carried.color, dtype=float))
+    return body
 
 
-def _add_bar(plant, scenario):
-    instance = plant.AddModelInstance("bar")
-    d, t = scenario.grasp_separation, scenario.object_thickness
-    bar = plant.AddRigidBody(
-        "bar", instance, SpatialInertia.SolidBoxWithMass(scenario.object_mass, d, t, t))
-    if plant.geometry_source_is_registered():
-        plant.RegisterVisualGeometry(bar, RigidTransform(), Box(d, t, t), "bar_visual", BAR_COLOR)
-    grasps = [plant.AddFrame(_fixed_frame(f"grasp_{arm + 1}", bar, offset))
-              for arm, offset in enumerate(grasp_offsets(scenario))]
-    return bar, grasps
+def _set_effort_limits(model, system):
+    for k, arm in enumerate(system.arms):
+        if isinstance(arm.effort_limits, str):
+            continue
+        joints = model.arm_joints(k)
+        limits = np.full(len(joints), np.inf) if arm.effort_limits is None else np.array(arm.effort_limits)
+        _check_count(arm.label(k), "effort_limits", limits, len(joints))
+        by_joint = actuators_by_joint(model.plant)
+        for joint, limit in zip(joints, limits):
+            if joint.index() in by_joint:
+                by_joint[joint.index()].set_effort_limit(limit)
 
 
-def _fixed_frame(name, body, offset):
-    return FixedOffsetFrame(name, body.body_frame(), plane_to_world(offset))
+def actuators_by_joint(plant):
+    """{JointIndex: JointActuator} of every actuator in ``plant`` (finalized or not)."""
+    actuators = (plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices())
+    return {actuator.joint().index(): actuator for actuator in actuators}
 
 
-def build_plant(scenario, time_step=0.0, weld_object_to=None):
-    """A finalized MultibodyPlant of ``scenario`` (no SceneGraph) and its :class:`CmmsModel`."""
+def _check_count(arm, kind, limits, n):
+    if len(limits) != n:
+        raise CmmsError(f"{arm} has {n} joints but {len(limits)} {kind}")
+
+
+class JointLimits(NamedTuple):
+    """Each joint's symmetric limits, stacked over the arms (arm 1's joints first), shape (n,).
+
+    Attributes:
+        effort: N m (or N), inf where unbounded.
+        velocity: rad/s (or m/s), inf where unbounded.
+        acceleration: rad/s^2 (or m/s^2), inf where unbounded.
+        names: "arm k joint j" labels, (n,).
+    """
+
+    effort: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    names: tuple
+
+
+def joint_limits(model, system):
+    """The :class:`JointLimits` of ``system`` on its finalized ``model``.
+
+    Raises:
+        CmmsError: a joint whose model has no actuator or effort limit and no override
+            (names the arm and the joint), or an override of the wrong length.
+    """
+    system = as_system(system)
+    effort, velocity, acceleration, names = [], [], [], []
+    for k, arm in enumerate(system.arms):
+        joints = model.arm_joints(k)
+        label = arm.label(k)
+        names += [f"{label} joint {j + 1}" for j in range(len(joints))]
+        effort.append(_model_effort(model, k, joints, label) if isinstance(arm.effort_limits, str)
+                      else _override(arm.effort_limits, len(joints), label, "effort_limits"))
+        for limits, kind, read in ((velocity, "velocity_limits", lambda j: j.velocity_upper_limits()),
+                                   (acceleration, "acceleration_limits", lambda j: j.acceleration_upper_limits())):
+            value = getattr(arm, kind)
+            limits.append(np.array([abs(float(read(j)[0])) for j in joints]) if isinstance(value, str)
+                          else _override(value, len(joints), label, kind))
+    return JointLimits(np.concatenate(effort), np.concatenate(velocity), np.concatenate(acceleration),
+                       tuple(names))
+
+
+def _override(value, n, label, kind):
+    limits = np.full(n, np.inf) if value is None else np.array(value, dtype=float)
+    _check_count(label, kind, limits, n)
+    return limits
+
+
+def _model_effort(model, arm, joints, label):
+    by_joint = actuators_by_joint(model.plant)
+    limits = []
+    for j, joint in enumerate(joints):
+        actuator = by_joint.get(joint.index())
+        limit = np.inf if actuator is None else actuator.effort_limit()
+        if not np.isfinite(limit) or limit <= 0:
+            why = "no actuator" if actuator is None else "no effort limit"
+            raise CmmsError(f"{label} joint {j + 1} ({joint.name()}): its model gives {why}; "
+                            f"give the arm effort_limits= (None for unbounded torques)")
+        limits.append(limit)
+    return np.array(limits)
+
+
+def build_plant(system, time_step=0.0, weld_object_to=None):
+    """A finalized MultibodyPlant of ``system`` (no SceneGraph) and its :class:`CmmsModel`."""
     plant = MultibodyPlant(time_step)
-    model = add_cmms_model(plant, scenario, weld_object_to)
+    model = add_cmms_model(plant, system, weld_object_to)
     plant.Finalize()
     return model
+
+
+def tip_to_bar(system, arm):
+    """X_EO: the object's frame in arm ``arm``'s end-effector frame (its rigid grasp)."""
+    return as_system(system).arms[arm].grasp

@@ -1,4 +1,5 @@
-"""Optimal load distribution (OLD) for two arms: paper Sec. 4, eq. (20)-(32), Alg. 4.1-4.4.
+"""Optimal load distribution (OLD) over one load-share parameter: paper Sec. 4, eq. (20)-(32),
+Alg. 4.1-4.4 (two arms; also a fixed split of K arms).
 
 Each arm carries a share of the required wrench, F_1 = alpha P + eps,
 F_2 = (1 - alpha) P - eps (eq. 29). Every joint torque is then
@@ -76,25 +77,52 @@ class StageRows(NamedTuple):
     upper: np.ndarray
 
 
-def stage_rows(coefficients, internal_wrench, torque_limits):
-    """:class:`StageRows` of eq. (21) for two arms with rigid contact (arm 1 joints 1-3, then arm 2).
+class ShareLine(NamedTuple):
+    """Load shares along one parameter alpha: share_i = base_i + direction_i alpha, (K,) each.
+
+    Two arms: :data:`TWO_ARMS`, arm 1 carries alpha, arm 2 1 - alpha (eq. 29); a fixed split
+    of K arms is :func:`fixed_shares` (direction 0).
+    """
+
+    base: np.ndarray
+    direction: np.ndarray
+
+    def at(self, alpha):
+        """The K shares at ``alpha`` (scalar), or at each of ``alpha`` (m,): (m, K)."""
+        alpha = np.asarray(alpha, dtype=float)
+        return self.base + np.multiply.outer(alpha, self.direction)
+
+
+#: Arm 1 carries alpha P + eps_1, arm 2 (1 - alpha) P + eps_2 (eq. 29).
+TWO_ARMS = ShareLine(np.array([0.0, 1.0]), np.array([1.0, -1.0]))
+
+
+def fixed_shares(shares):
+    """The :class:`ShareLine` of a fixed split ``shares`` (K,) (any alpha gives them)."""
+    shares = np.asarray(shares, dtype=float)
+    return ShareLine(shares, np.zeros_like(shares))
+
+
+def stage_rows(coefficients, internal_wrenches, torque_limits, shares=TWO_ARMS):
+    """:class:`StageRows` of eq. (21) with rigid contact: arm i carries share_i(alpha) P + eps_i.
 
     Args:
         coefficients: :class:`~cmms_drake.dynamics.DynamicsCoefficients`.
-        internal_wrench: eps_1 of eq. (29), shape (6,) [m; f] in the world; eps_2 = -eps_1.
-        torque_limits: shape (2, 3), N m (symmetric).
+        internal_wrenches: eps_i of eq. (29), shape (K, 6) [m; f] in the world, summing to 0.
+        torque_limits: shape (n,), N m (symmetric; inf where unbounded).
+        shares: the :class:`ShareLine` (default: two arms, alpha for arm 1).
+
+    Rows are the joints of arm 1, then arm 2, ...
     """
     c = coefficients
-    Jt = c.J.transpose(0, 2, 1)
-    K, Yv, Yg = Jt @ c.H, Jt @ c.c_v, Jt @ c.c_g        # J_i^T H, J_i^T c_v, J_i^T c_g: (2, 3)
-    eps = Jt @ np.asarray(internal_wrench)
+    parts = []
+    for J, rows, eps, base, direction in zip(c.J, c.slices, np.asarray(internal_wrenches), shares.base,
+                                             shares.direction):
+        K, Yv, Yg = J.T @ c.H, J.T @ c.c_v, J.T @ c.c_g     # J_i^T H, J_i^T c_v, J_i^T c_g: (n_i,)
+        parts.append((c.a[rows] + base * K, direction * K, c.b[rows] + base * Yv, direction * Yv,
+                      c.g[rows] + J.T @ eps + base * Yg, direction * Yg))
     limits = np.asarray(torque_limits, dtype=float).ravel()
-    # Arm 1 carries alpha P + eps, arm 2 (1 - alpha) P - eps (eq. 29).
-    return StageRows(
-        a0=np.concatenate([c.a[0], c.a[1] + K[1]]), a1=np.concatenate([K[0], -K[1]]),
-        p0=np.concatenate([c.b[0], c.b[1] + Yv[1]]), p1=np.concatenate([Yv[0], -Yv[1]]),
-        q0=np.concatenate([c.g[0] + eps[0], c.g[1] - eps[1] + Yg[1]]), q1=np.concatenate([Yg[0], -Yg[1]]),
-        lower=-limits, upper=limits)
+    return StageRows(*(np.concatenate(kind) for kind in zip(*parts)), lower=-limits, upper=limits)
 
 
 def sheared(rows, delta):
@@ -127,9 +155,9 @@ def bounded(rows, lower, upper):
                          np.append(rows.upper, upper))
 
 
-def load_split_rows(coefficients, sdot, internal_wrench, torque_limits):
+def load_split_rows(coefficients, sdot, internal_wrenches, torque_limits, shares=TWO_ARMS):
     """:class:`LoadSplitRows` (eq. 23) in u at the phase-plane point (s, sdot)."""
-    return at_speed(stage_rows(coefficients, internal_wrench, torque_limits), sdot ** 2)
+    return at_speed(stage_rows(coefficients, internal_wrenches, torque_limits, shares), sdot ** 2)
 
 
 def limit_curves(rows, alphas):

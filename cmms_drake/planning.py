@@ -11,6 +11,7 @@ import numpy as np
 
 from cmms_drake import old
 from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha
+from cmms_drake.system import as_system
 from cmms_drake.dynamics import check_speed
 from cmms_drake.errors import CmmsError, DiscretizationError, InfeasibleError, SwitchingError, check_count
 from cmms_drake.reachability import reachability
@@ -57,11 +58,10 @@ def build_stages(problem, method, gridpoints, discretization="interpolation", al
         return [LppStage(stage if i < N else point, coefficients[i],
                          coefficients[i + 1] if interpolation and i < N else None, deltas[i], alpha)
                 for i in range(N + 1)]
-    rows = [old.stage_rows(c, problem.internal_wrench, problem.scenario.torque_limits)
-            for c in coefficients]
+    line, alpha_range = problem.share_line(method, alpha)
+    rows = [old.stage_rows(c, problem.internal_wrench, problem.torque_limits, line) for c in coefficients]
     if interpolation:
         rows = [old.stacked(rows[i], old.sheared(rows[i + 1], deltas[i])) for i in range(N)] + rows[N:]
-    alpha_range = (0.0, 1.0) if method == "old" else (alpha, alpha)
     return [SplitStage(rows[i], deltas[i], alpha_range) for i in range(N + 1)]
 
 
@@ -69,14 +69,16 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
     """The time-optimal trajectory of ``scenario`` along its path.
 
     Args:
-        scenario: a :class:`~cmms_drake.scenario.Scenario`.
+        scenario: a :class:`~cmms_drake.system.CooperativeSystem` or a paper
+            :class:`~cmms_drake.scenario.Scenario`.
         method: "lpp" (exact, Sec. 3.3), "old" (optimal load distribution,
-            Sec. 4) or "fixed" (a given load split, needs ``alpha``).
+            Sec. 4, two arms) or "fixed" (a given load split, needs ``alpha``).
         integrator: "reachability" (TOPP-RA, default) or "switching"
             (the paper's switching-point integration).
         num_gridpoints: number of uniform gridpoints in s (>= 2).
         options:
-            alpha: load share of arm 1 in [0, 1] for "fixed".
+            alpha: for "fixed": the load share of arm 1 in [0, 1] (two arms), or
+                K shares (each >= 0, summing to 1).
             gridpoints: user-given gridpoints (strictly increasing, 0 to 1).
             discretization: "interpolation" (default for reachability, as in
                 Drake's Toppra: the constraints hold at both ends of each
@@ -120,14 +122,15 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         "discretization", "interpolation" if integrator == "reachability" else "collocation")
     if discretization not in DISCRETIZATIONS:
         raise CmmsError(f"unknown discretization {discretization!r}; expected one of {DISCRETIZATIONS}")
+    system = as_system(scenario)
     alpha = options.get("alpha")
     if method == "fixed" and alpha is None:
-        raise CmmsError("method 'fixed' needs alpha= (the load share of arm 1 in [0, 1])")
-    alpha = None if alpha is None else check_alpha(alpha)
+        raise CmmsError("method 'fixed' needs alpha= (the load share of arm 1 in [0, 1], or K shares)")
+    alpha = None if alpha is None else _reported_alpha(check_alpha(alpha, system.num_arms))
     if method == "old" and alpha is not None:
         raise CmmsError("method 'old' chooses alpha itself; use method 'fixed' for a given alpha")
-    if scenario.contact != "rigid":
-        raise CmmsError("planning needs rigid contact (scenario.contact = 'rigid')")
+    if system.contact != "rigid":
+        raise CmmsError("planning needs rigid contact (contact = 'rigid')")
     x_start = check_speed(options.get("sdot_start", 0.0)) ** 2
     x_end = check_speed(options.get("sdot_end", 0.0)) ** 2
     gridpoints = check_gridpoints(num_gridpoints, options.get("gridpoints"))
@@ -136,6 +139,7 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
                                   "max_refinements must be a whole number >= 0")
     started = time.perf_counter()
     problem = options.get("problem") or CmmsProblem(scenario, options.get("path"))
+    check_enforceable_limits(problem)
     for refinement in range(max_refinements + 1):
         try:
             profile, switching_points, steps = _profile(
@@ -145,7 +149,7 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         except SwitchingError:
             _raise_if_infeasible(problem, method, gridpoints, alpha, x_start, x_end)
             raise
-        result = Plan(problem, method, integrator, profile, switching_points, steps, 0.0)
+        result = Plan(problem, method, integrator, profile, switching_points, steps, 0.0, alpha)
         if tolerance is None:
             break
         excess = _Excess(*result.torque_ratios(_CHECKED[integrator, discretization]))
@@ -158,6 +162,24 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         gridpoints = _halved(gridpoints, over)
     result.compute_time = time.perf_counter() - started
     return result
+
+
+def _reported_alpha(shares):
+    """A split as the planner passes it on: arm 1's share for two arms, else the K shares."""
+    return shares[0] if len(shares) == 2 else shares
+
+
+def check_enforceable_limits(problem):
+    """Refuse joint velocity and acceleration limits, which the planner does not enforce yet."""
+    for kind in ("velocity", "acceleration"):
+        limits = getattr(problem.limits, kind)
+        bounded = np.flatnonzero(np.isfinite(limits))
+        if bounded.size:
+            name = problem.limits.names[bounded[0]]
+            raise CmmsError(
+                f"{name} has a joint {kind} limit of {limits[bounded[0]]:.6g} (from its model or the "
+                f"arm's {kind}_limits), which plan() cannot enforce yet (torque limits only): give the "
+                f"arms {kind}_limits=None to plan without them")
 
 
 def _raise_if_infeasible(problem, method, gridpoints, alpha, x_start, x_end):
@@ -244,6 +266,6 @@ def maximum_velocity_curve(plan, gridpoints=None):
     admissible the value is 0, and it is capped at sqrt(MAX_X).
     """
     grid = plan.gridpoints if gridpoints is None else check_gridpoints(gridpoints=gridpoints)
-    alpha = None if plan.method != "fixed" else float(plan.alpha[0])
+    alpha = None if plan.method != "fixed" else plan.fixed_alpha
     stages = build_stages(plan.problem, plan.method, grid, "collocation", alpha)
     return np.sqrt([max(stage.max_x() or 0.0, 0.0) for stage in stages])

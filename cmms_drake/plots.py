@@ -13,8 +13,13 @@ from cmms_drake.dynamics import path_frame_matrices
 from cmms_drake.errors import CmmsError
 from cmms_drake.old import acceleration_curves, limit_curves, load_split_rows
 from cmms_drake.planning import maximum_velocity_curve
+from cmms_drake.system import as_system
 
-_JOINTS = [f"arm {arm} joint {joint}" for arm in (1, 2) for joint in (1, 2, 3)]
+
+def _name(what):
+    """How a figure names what it shows: "case 5.1" for a paper scenario, else the system's name."""
+    case = getattr(what, "case", None)
+    return f"case {case}" if case is not None else as_system(what).name
 
 
 def _label(plan):
@@ -35,7 +40,7 @@ def phase_plane(plans, mvc=True):
                     label=f"{plan.method.upper()} maximum-velocity curve")
         for s in plan.switching_points:
             ax.plot(s, np.interp(s, plan.gridpoints, plan.sdot), "o", color=line.get_color())
-    ax.set(xlabel="s", ylabel="sdot (1/s)", title=f"Phase plane, case {plans[0].scenario.case}", xlim=(0, 1))
+    ax.set(xlabel="s", ylabel="sdot (1/s)", title=f"Phase plane, {_name(plans[0].scenario)}", xlim=(0, 1))
     top = max(plan.sdot.max() for plan in plans)
     ax.set_ylim(0, 1.6 * top)
     ax.legend(fontsize=8)
@@ -50,7 +55,7 @@ def load_distribution(plan):
     ax = figure.add_subplot()
     ax.step(plan.gridpoints[:-1], plan.alpha, where="post")
     ax.set(xlabel="s", ylabel="alpha (share of arm 1)", ylim=(-0.05, 1.05), xlim=(0, 1),
-           title=f"Load distribution, case {plan.scenario.case}")
+           title=f"Load distribution, {_name(plan.scenario)}")
     return figure
 
 
@@ -62,51 +67,62 @@ def _samples(plan, count=400):
 def joint_torques(plan):
     """Joint torques over time against their limits (Figures 5c, 6c, 7c)."""
     times, torques = _samples(plan)
-    limits = plan.scenario.torque_limits_array.ravel()
-    figure = Figure(figsize=(8, 5))
-    axes = figure.subplots(2, 3, sharex=True)
-    for k, ax in enumerate(axes.ravel()):
-        ax.plot(times, torques[:, k])
-        ax.axhline(limits[k], color="k", lw=0.6, ls=":")
-        ax.axhline(-limits[k], color="k", lw=0.6, ls=":")
-        ax.set_title(_JOINTS[k], fontsize=9)
-        ax.set_ylim(-1.15 * limits[k], 1.15 * limits[k])
-    for ax in axes[1]:
+    limits, names = plan.problem.torque_limits, plan.problem.limits.names
+    slices = plan.problem.dynamics.slices
+    columns = max(part.stop - part.start for part in slices)
+    figure = Figure(figsize=(2.7 * columns, 2.5 * len(slices)))
+    axes = figure.subplots(len(slices), columns, sharex=True, squeeze=False)
+    for arm, part in enumerate(slices):
+        for column, ax in enumerate(axes[arm]):
+            k = part.start + column
+            if k >= part.stop:
+                ax.set_visible(False)
+                continue
+            ax.plot(times, torques[:, k])
+            if np.isfinite(limits[k]):
+                ax.axhline(limits[k], color="k", lw=0.6, ls=":")
+                ax.axhline(-limits[k], color="k", lw=0.6, ls=":")
+                ax.set_ylim(-1.15 * limits[k], 1.15 * limits[k])
+            ax.set_title(names[k], fontsize=9)
+    for ax in axes[-1]:
         ax.set_xlabel("t (s)")
     for ax in axes[:, 0]:
         ax.set_ylabel("torque (N m)")
-    figure.suptitle(f"Joint torques, case {plan.scenario.case}: {_label(plan)}")
+    figure.suptitle(f"Joint torques, {_name(plan.scenario)}: {_label(plan)}")
     return figure
 
 
 def end_effector_forces(plan):
-    """Each arm's tangential and normal force and moment about the plane's normal (Figure 6b)."""
+    """Each arm's tangential and normal force and its moment about the binormal, in the path
+    frame of eq. (8) (Figure 6b; in the paper's plane the binormal is the plane's normal)."""
     times = np.linspace(0.0, plan.traversal_time, 300)
-    frames = path_frame_matrices(plan.problem.dynamics.path.evaluate_many(plan.path_parameter(times)).dp)
-    wrenches = np.array([plan.wrenches.value(t).reshape(2, 6) for t in times])
+    frames = path_frame_matrices(plan.problem.dynamics.pose_path, plan.path_parameter(times))
+    wrenches = np.array([plan.wrenches.value(t).reshape(-1, 6) for t in times])
     resolved = np.einsum("mij,maj->mai", frames, wrenches)  # (M, arm, component)
     figure = Figure(figsize=(8, 3.4))
     axes = figure.subplots(1, 3)
-    for ax, (component, name) in zip(axes, [(0, "tangential force f_t (N)"), (1, "normal force f_n (N)"),
-                                            (5, "moment m_z (N m)")]):
-        for arm in range(2):
-            ax.plot(times, resolved[:, arm, component], label=f"arm {arm + 1}")
+    components = [(0, "tangential force f_t (N)"), (1, "normal force f_n (N)"), (5, "moment m_b (N m)")]
+    for ax, (component, name) in zip(axes, components):
+        for arm, arm_name in enumerate(plan.system.arm_names()):
+            ax.plot(times, resolved[:, arm, component], label=arm_name)
         ax.set(xlabel="t (s)", title=name)
-    limits = plan.scenario.internal_force_limits
-    if limits is not None:
-        for ax, limit in ((axes[1], limits[0]), (axes[2], limits[1])):
-            ax.axhline(limit, color="k", lw=0.6, ls=":")
-            ax.axhline(-limit, color="k", lw=0.6, ls=":")
+    bounds = plan.system.internal_force_limits
+    if bounds is not None:
+        for ax, (component, _) in zip(axes, components):
+            for limit in (bounds[0][0, component], bounds[1][0, component]):
+                if np.isfinite(limit):
+                    ax.axhline(limit, color="k", lw=0.6, ls=":")
     axes[0].legend(fontsize=8)
-    figure.suptitle(f"End-effector forces, case {plan.scenario.case}: {_label(plan)}")
+    figure.suptitle(f"End-effector forces, {_name(plan.scenario)}: {_label(plan)}")
     figure.tight_layout()
     return figure
 
 
 def alpha_curves(problem, s, sdot):
     """f_i(alpha) and g_i(alpha) of eq. (31) at (s, sdot), the curves f and g and alpha* (Figure 3)."""
+    line, _ = problem.share_line("old")
     rows = load_split_rows(problem.dynamics.evaluate(s), sdot, problem.internal_wrench,
-                           problem.scenario.torque_limits)
+                           problem.torque_limits, line)
     alphas = np.linspace(0.0, 1.0, 801)
     f_rows, g_rows = limit_curves(rows, alphas)
     f, g = acceleration_curves(rows, alphas)
@@ -123,6 +139,6 @@ def alpha_curves(problem, s, sdot):
             label=f"alpha* = {bounds.alpha_min:.3f} (decel.)")
     span = max(abs(bounds.sddot_max), abs(bounds.sddot_min))
     ax.set(xlabel="alpha", ylabel="sddot (1/s^2)", ylim=(-3 * span, 3 * span), xlim=(0, 1),
-           title=f"f_i and g_i at s = {s:g}, sdot = {sdot:g} 1/s (case {problem.scenario.case})")
+           title=f"f_i and g_i at s = {s:g}, sdot = {sdot:g} 1/s ({_name(problem.scenario)})")
     ax.legend(fontsize=7, loc="lower left")
     return figure

@@ -7,11 +7,18 @@ changes lives in one immutable :class:`Scenario`; the arm's link data live in
 """
 
 from dataclasses import dataclass, fields, replace
+import functools
 import math
 
 import numpy as np
+from pydrake.geometry import Box
+from pydrake.multibody.tree import SpatialInertia
 
 from cmms_drake.errors import CmmsError
+from cmms_drake.model import ARM_URL
+from cmms_drake.path import StraightLinePath
+from cmms_drake.plane import PLANE_NORMAL, plane_to_world, plane_vector_to_world
+from cmms_drake.system import Arm, CarriedObject, CooperativeSystem
 
 #: Torque limits of the Sec. 5.1 arm (Nm), joints 1..3; the model's effort limits.
 REFERENCE_ARM_TORQUE_LIMITS = (100.0, 80.0, 50.0)
@@ -71,6 +78,55 @@ class Scenario:
     def torque_limits_array(self):
         """Torque limits as an array, shape (2, 3), Nm."""
         return np.array(self.torque_limits, dtype=float)
+
+    def to_system(self):
+        """The :class:`~cmms_drake.system.CooperativeSystem` of this scenario (cached)."""
+        return _system(self)
+
+
+BAR_COLOR = (0.85, 0.2, 0.2, 1.0)
+
+
+@functools.lru_cache(maxsize=64)
+def _system(scenario):
+    """Two planar 3R arms at the scenario's bases, their tips holding the bar's ends."""
+    half = 0.5 * scenario.grasp_separation
+    arms = tuple(
+        Arm(model=ARM_URL, end_effector_frame="tip", base_frame="base",
+            base_pose=plane_to_world(scenario.base_positions[k]),
+            grasp=plane_to_world(offset, scenario.tip_angles[k]).inverse(),
+            planar_elbow_sign=int(scenario.elbow_signs[k]), effort_limits=tuple(scenario.torque_limits[k]),
+            velocity_limits=None, acceleration_limits=None)
+        for k, offset in enumerate(((-half, 0.0), (half, 0.0))))
+    d, t = scenario.grasp_separation, scenario.object_thickness
+    inertia = SpatialInertia.SolidBoxWithMass(scenario.object_mass, d, t, t)
+    bar = CarriedObject(scenario.object_mass, inertia, geometry=Box(d, t, t), color=BAR_COLOR, name="bar")
+    return CooperativeSystem(arms, bar, StraightLinePath(scenario.path_start, scenario.path_end),
+                             internal_force_limits=scenario_internal_bounds(scenario),
+                             internal_wrenches=_internal_wrenches(scenario), contact=scenario.contact,
+                             name=f"case {scenario.case}")
+
+
+def scenario_internal_bounds(scenario):
+    """Bounds on Lambda_i F_i of eq. (8) from ``scenario.internal_force_limits``.
+
+    Returns:
+        None (unbounded) or (lower, upper), each shape (2, 6): rows (f_t, f_n,
+        f_b, m_t, m_n, m_b); only f_n and m_b (about the plane's normal) are bounded.
+    """
+    if scenario.internal_force_limits is None:
+        return None
+    normal, moment = scenario.internal_force_limits
+    upper = np.full(6, np.inf)
+    upper[1], upper[5] = normal, moment
+    return np.tile(-upper, (2, 1)), np.tile(upper, (2, 1))
+
+
+def _internal_wrenches(scenario):
+    """eps_1 and eps_2 = -eps_1 of eq. (29) from ``internal_forces`` (f_x, f_y, m_z): (2, 6)."""
+    fx, fy, mz = scenario.internal_forces
+    eps = np.concatenate([mz * PLANE_NORMAL, plane_vector_to_world((fx, fy))])
+    return np.array([eps, -eps])
 
 
 _PAPER_CASES = {

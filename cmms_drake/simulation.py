@@ -1,7 +1,7 @@
 """Simulating a plan on the closed-chain plant, with a Meshcat recording.
 
 ``build_simulation`` makes the diagram: a discrete ``MultibodyPlant`` (SAP)
-with both arms and the bar as a free body held at both grasps by weld
+with all arms and the object as a free body held at every grasp by weld
 constraints (compliant: expect micrometres of drift, not exact closure), the
 :class:`~cmms_drake.systems.CmmsPlanner`, joint PD on the planned state
 (``PidController``), the feedforward torques added, saturated at the torque
@@ -13,14 +13,16 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import PidController
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, Saturation, VectorLogSink
+from pydrake.systems.primitives import Adder, MatrixGain, Saturation, VectorLogSink
 
 from cmms_drake.errors import CmmsError
-from cmms_drake.model import add_cmms_model, plane_to_world, tip_to_bar
+from cmms_drake.model import add_cmms_model
+from cmms_drake.system import as_system
 from cmms_drake.systems import CmmsPlanner
 
 #: Default joint PD gains (per joint): stiffness N m/rad and damping N m s/rad.
@@ -48,9 +50,9 @@ class SimulationResult(NamedTuple):
 
     Attributes:
         times: sample times, shape (M,), s.
-        object_positions: the bar's simulated centre of mass, shape (M, 3), world, m.
+        object_positions: the object's simulated centre of mass, shape (M, 3), world, m.
         planned_object_positions: the plan's, shape (M, 3), m.
-        torques: joint torques applied (after saturation), shape (M, 6), N m.
+        torques: joint torques applied (after saturation), shape (M, n), N m.
         max_tracking_error: max distance between the two positions, m.
         final_error: distance at the last sample (the end of the hold), m.
         html_path: where the Meshcat recording was written, or None.
@@ -66,10 +68,12 @@ class SimulationResult(NamedTuple):
 
 
 def _arm_state_projection(plant, model):
-    """Rows picking both arms' q then v (actuation order) from the plant's state, shape (12, nx)."""
+    """Rows picking all arms' q then v (the planner's joint order) from the plant's state, (2 n, nx)."""
     nq = plant.num_positions()
-    joints = [plant.get_joint_actuator(i).joint() for i in plant.GetJointActuatorIndices()]
-    rows = [j.position_start() for j in joints] + [nq + j.velocity_start() for j in joints]
+    K = len(model.arms)
+    q = np.concatenate([model.arm_position_indices(k) for k in range(K)])
+    v = np.concatenate([model.arm_velocity_indices(k) for k in range(K)])
+    rows = list(q) + list(nq + v)
     projection = np.zeros((len(rows), plant.num_multibody_states()))
     projection[np.arange(len(rows)), rows] = 1.0
     return projection
@@ -80,7 +84,7 @@ def build_simulation(scenario, plan, time_step=DEFAULT_TIME_STEP, pd=True, kp=DE
     """The simulation diagram of ``plan`` (see the module docstring); returns a :class:`Simulation`.
 
     Args:
-        scenario: the plan's :class:`~cmms_drake.scenario.Scenario`.
+        scenario: the plan's :class:`~cmms_drake.system.CooperativeSystem` (or paper Scenario).
         plan: a :class:`~cmms_drake.trajectories.Plan`.
         time_step: the discrete plant's period, s.
         pd: joint PD on the planned state (True) or pure feedforward (False).
@@ -89,22 +93,26 @@ def build_simulation(scenario, plan, time_step=DEFAULT_TIME_STEP, pd=True, kp=DE
     """
     if time_step <= 0 or not np.isfinite(time_step):
         raise CmmsError(f"time_step must be a positive number of seconds, got {time_step!r}")
+    system = as_system(scenario)
+    if as_system(plan.scenario) is not system:
+        raise CmmsError("build_simulation was given a plan of another system than its own")
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
-    model = add_cmms_model(plant, scenario)
-    for arm, tip in enumerate(model.tips):
-        X_LinkBar = tip.GetFixedPoseInBodyFrame() @ tip_to_bar(scenario, arm)
-        plant.AddWeldConstraint(tip.body(), X_LinkBar, model.bar, RigidTransform())
+    model = add_cmms_model(plant, system)
+    for arm, tip in zip(system.arms, model.tips):
+        X_LinkObject = tip.GetFixedPoseInBodyFrame() @ arm.grasp
+        plant.AddWeldConstraint(tip.body(), X_LinkObject, model.bar, RigidTransform())
     plant.Finalize()
     planner = builder.AddNamedSystem("planner", CmmsPlanner(scenario, plan=plan))
-    limits = scenario.torque_limits_array.ravel()
+    limits = plan.problem.torque_limits
+    n = limits.size
     saturation = builder.AddNamedSystem("saturation", Saturation(-limits, limits))
     if pd:
-        gains = np.full(6, 1.0)
+        gains = np.full(n, 1.0)
         pid = builder.AddNamedSystem("joint_pd", PidController(
             _arm_state_projection(plant, model), kp * gains, 0 * gains, kd * gains))
-        adder = builder.AddNamedSystem("feedforward_plus_pd", Adder(2, 6))
+        adder = builder.AddNamedSystem("feedforward_plus_pd", Adder(2, n))
         builder.Connect(plant.get_state_output_port(), pid.get_input_port_estimated_state())
         builder.Connect(planner.GetOutputPort("desired_state"), pid.get_input_port_desired_state())
         builder.Connect(pid.get_output_port_control(), adder.get_input_port(0))
@@ -112,17 +120,30 @@ def build_simulation(scenario, plan, time_step=DEFAULT_TIME_STEP, pd=True, kp=DE
         builder.Connect(adder.get_output_port(), saturation.get_input_port())
     else:
         builder.Connect(planner.GetOutputPort("feedforward_torque"), saturation.get_input_port())
-    builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port())
+    _connect_actuation(builder, plant, model, saturation)
     # Logged at the plant's period, so that other events (a visualizer's) add no samples
     # between its updates, where its state is held while the plan moves on.
     state_log = builder.AddNamedSystem("state_log", VectorLogSink(plant.num_multibody_states(), time_step))
     builder.Connect(plant.get_state_output_port(), state_log.get_input_port())
-    torque_log = builder.AddNamedSystem("torque_log", VectorLogSink(6, time_step))
+    torque_log = builder.AddNamedSystem("torque_log", VectorLogSink(n, time_step))
     builder.Connect(saturation.get_output_port(), torque_log.get_input_port())
     visualizer = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
     return Simulation(builder.Build(), plant, model, planner, visualizer, state_log, torque_log)
+
+
+def _connect_actuation(builder, plant, model, saturation):
+    """Torques in the planner's joint order into the plant's actuation input (its actuator order)."""
+    order = np.concatenate([model.actuation_indices(k) for k in range(len(model.arms))])
+    if np.array_equal(order, np.arange(plant.num_actuated_dofs())):
+        builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port())
+        return
+    permutation = np.zeros((plant.num_actuated_dofs(), order.size))
+    permutation[order, np.arange(order.size)] = 1.0
+    gain = builder.AddNamedSystem("actuation_order", MatrixGain(permutation))
+    builder.Connect(saturation.get_output_port(), gain.get_input_port())
+    builder.Connect(gain.get_output_port(), plant.get_actuation_input_port())
 
 
 _MESHCAT = None
@@ -175,11 +196,13 @@ def simulate(plan, html_path=None, hold=DEFAULT_HOLD, meshcat=None, **options):
 def _set_initial_state(sim, plan, plant_context):
     c = plan.problem.dynamics.evaluate(0.0)
     for arm, instance in enumerate(sim.model.arms):
-        sim.plant.SetPositions(plant_context, instance, c.q[arm])
-        sim.plant.SetVelocities(plant_context, instance, c.dq[arm] * plan.sdot[0])
-    point = plan.problem.dynamics.path.evaluate(0.0)
-    sim.plant.SetFloatingBaseBodyPoseInWorldFrame(plant_context, sim.model.bar,
-                                                  plane_to_world(point.p, point.theta))
+        rows = c.slices[arm]
+        sim.plant.SetPositions(plant_context, instance, c.q[rows])
+        sim.plant.SetVelocities(plant_context, instance, c.dq[rows] * plan.sdot[0])
+    path = plan.problem.dynamics.pose_path
+    sim.plant.SetFloatingBaseBodyPoseInWorldFrame(plant_context, sim.model.bar, path.pose(0.0))
+    V = path.evaluate(0.0).V * plan.sdot[0]
+    sim.plant.SetFreeBodySpatialVelocity(plant_context, sim.model.bar, SpatialVelocity(V[:3], V[3:]))
 
 
 def _result(sim, plan, context, html_path):
@@ -188,8 +211,7 @@ def _result(sim, plan, context, html_path):
     times = states.sample_times()
     bar_q = sim.model.bar.floating_positions_start()
     simulated = states.data()[bar_q + 4:bar_q + 7].T  # free body q = [quaternion, position]
-    p = plan.problem.dynamics.path.evaluate_many(plan.path_parameter(times)).p
-    planned = np.column_stack([p[:, 0], np.zeros(len(p)), p[:, 1]])
+    planned = plan.problem.dynamics.pose_path.evaluate_many(plan.path_parameter(times)).p
     errors = np.linalg.norm(simulated - planned, axis=1)
     return SimulationResult(times, simulated, planned, torques.data().T, float(errors.max()),
                             float(errors[-1]), html_path)

@@ -38,7 +38,9 @@ class Plan:
         gridpoints: s_i, shape (N + 1,).
         sdot: path speed at each gridpoint, shape (N + 1,), 1/s.
         sddot: path acceleration per stage, shape (N,), 1/s^2.
-        alpha: load share of arm 1 per stage, shape (N,) ("old", "fixed"), else None.
+        alpha: load share of arm 1 per stage, shape (N,) ("old", "fixed" of two arms), else None.
+        load_shares: each arm's load share per stage, shape (N, K) ("old", "fixed"), else None.
+        fixed_alpha: the ``alpha`` of a "fixed" plan (arm 1's share, or K shares), else None.
         switching_points: s where the profile switches from acceleration to braking.
         steps: phase-plane steps (stages for reachability, integration steps for switching).
         compute_time: wall time of the planning (with its refinements), s.
@@ -57,14 +59,21 @@ class Plan:
             centre of mass).
     """
 
-    def __init__(self, problem, method, integrator, profile, switching_points, steps, compute_time):
+    def __init__(self, problem, method, integrator, profile, switching_points, steps, compute_time,
+                 fixed_alpha=None):
         self.problem = problem
-        self.scenario = problem.scenario
+        self.scenario, self.system = problem.scenario, problem.system
         self.method, self.integrator = method, integrator
         self.gridpoints = profile.gridpoints
         self.sdot = np.sqrt(np.maximum(profile.x, 0.0))
         self.sddot = profile.u
-        self.alpha = profile.alpha
+        self.fixed_alpha = fixed_alpha
+        if method == "lpp":
+            self.load_shares = None
+        else:
+            line, _ = problem.share_line(method, fixed_alpha)
+            self.load_shares = line.at(profile.alpha if profile.alpha is not None else np.zeros(profile.u.size))
+        self.alpha = None if self.load_shares is None or self.system.num_arms != 2 else self.load_shares[:, 0]
         self.switching_points = np.asarray(switching_points, dtype=float)
         self.steps = int(steps)
         self.compute_time = float(compute_time)
@@ -74,7 +83,7 @@ class Plan:
         self.refinements, self.torque_ratio = 0, None
 
     def __repr__(self):
-        return (f"Plan(case={self.scenario.case!r}, method={self.method!r}, integrator={self.integrator!r}, "
+        return (f"Plan(system={self.system.name!r}, method={self.method!r}, integrator={self.integrator!r}, "
                 f"traversal_time={self.traversal_time:.6g} s, gridpoints={self.gridpoints.size})")
 
     @functools.cached_property
@@ -119,26 +128,26 @@ class Plan:
         wrenches (:class:`~cmms_drake.lpp.TorqueRatioProgram`), inf where none exist.
 
         Returns:
-            s (N K,), ratios (N K,), worst joint at each (N K,: arm * 3 + joint, from 0),
-            stage of each (N K,).
+            s (N F,), ratios (N F,), worst joint at each (N F,: its index in the stacked
+            joint vector), stage of each (N F,) for F = len(fractions).
         """
         fractions = np.asarray(fractions, dtype=float)
         stage = np.repeat(np.arange(self.sddot.size), fractions.size)
         _, s, sdot, u, stage = self._stage_samples(stage, np.tile(fractions, self.sddot.size))
-        limits = self.scenario.torque_limits_array.ravel()
-        program = self.problem.torque_ratio_program() if self.alpha is None else None
+        limits = self.problem.torque_limits
+        program = self.problem.torque_ratio_program() if self.load_shares is None else None
         ratios, joints = np.full(s.size, np.inf), np.zeros(s.size, dtype=int)
         points, index = np.unique(s, return_inverse=True)  # a stage's end is the next one's start
         coefficients = self.problem.dynamics.evaluate_many(points)
         for k, c in enumerate(coefficients[i] for i in index):
-            if self.alpha is not None:
+            if self.load_shares is not None:
                 torques = c.arm_torques(sdot[k], u[k], self.wrenches_at(c, sdot[k], u[k], stage[k]))
             else:
                 found = program.ratio(c, sdot[k] ** 2, u[k])
                 if found is None:
                     continue
                 torques = found[1]
-            excess = np.abs(torques.ravel()) / limits
+            excess = np.abs(torques) / limits
             joints[k] = np.argmax(excess)
             ratios[k] = excess[joints[k]]
         return s, ratios, joints, stage
@@ -151,26 +160,24 @@ class Plan:
                              zip(coefficients, sdot, u, stage)])
         torques = np.array([c.arm_torques(sd, uu, w) for c, sd, uu, w in
                             zip(coefficients, sdot, u, wrenches)])
-        q = np.array([c.q.ravel() for c in coefficients])
-        v = np.array([c.dq.ravel() for c in coefficients]) * sdot[:, None]
+        q = np.array([c.q for c in coefficients])
+        v = np.array([c.dq for c in coefficients]) * sdot[:, None]
         return times, q, v, torques.reshape(len(times), -1), wrenches.reshape(len(times), -1)
 
     def wrenches_at(self, coefficients, sdot, sddot, stage):
-        """End-effector wrenches (2, 6) of the plan at a sample of ``stage``.
+        """End-effector wrenches (K, 6) of the plan at a sample of ``stage``.
 
-        Split methods: F_1 = alpha P + eps_1, F_2 = (1 - alpha) P - eps_1 (eq. 29).
-        LPP: F_1 = P / 2 + W, F_2 = P / 2 - W, with W = (F_1 - F_2) / 2 of the LP
-        wrenches at the sample that have the least sum |F_1 - F_2|, so that the
-        bar is not squeezed harder than the limits require. Where the sample
+        Split methods: F_i = alpha_i P + eps_i (eq. 29).
+        LPP: F_i = P / K + W_i, with W_i = F_i - mean_j F_j of the LP wrenches at
+        the sample that have the least sum_i |W_i|, so that the object is not
+        squeezed harder than the limits require. Where the sample
         needs more than the limits (between gridpoints, within the planner's
         ``torque_tolerance``), the wrenches that pass them least
         (:class:`~cmms_drake.lpp.TorqueRatioProgram`).
         """
         P = coefficients.required_wrench(sdot, sddot)
-        if self.alpha is not None:
-            eps = self.problem.internal_wrench
-            alpha = self.alpha[stage]
-            return np.array([alpha * P + eps, (1.0 - alpha) * P - eps])
+        if self.load_shares is not None:
+            return np.outer(self.load_shares[stage], P) + self.problem.internal_wrench
         F = self.problem.lpp(regularized=True).least_internal_wrenches(coefficients, sdot ** 2, sddot)
         if F is None:
             found = self.problem.torque_ratio_program().ratio(coefficients, sdot ** 2, sddot)
@@ -178,13 +185,12 @@ class Plan:
                 raise CmmsError(f"no wrenches within the force limits move the object as planned "
                                 f"at s = {coefficients.s:.6g}")
             F = found[2]
-        W = 0.5 * (F[0] - F[1])
-        return np.array([0.5 * P + W, 0.5 * P - W])
+        return P / len(F) + (F - F.mean(axis=0))
 
     @property
     def torque_samples(self):
         """The plan's own torque samples, which its torque trajectory interpolates: times (M,),
-        torques (M, 6) and the stage of each (M,); every stage's samples include both its ends."""
+        torques (M, n) and the stage of each (M,); every stage's samples include both its ends."""
         times, _, _, torques, _ = self._sampled_dynamics
         return times, torques, self._samples[4]
 
@@ -209,10 +215,15 @@ class Plan:
 
     def alpha_at(self, t):
         """Load share of arm 1 at time ``t`` (s), None for LPP."""
-        if self.alpha is None:
+        shares = self.shares_at(t)
+        return None if shares is None else float(shares[0])
+
+    def shares_at(self, t):
+        """Each arm's load share (K,) at time ``t`` (s), None for LPP."""
+        if self.load_shares is None:
             return None
-        stage = int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.alpha.size - 1))
-        return float(self.alpha[stage])
+        stage = int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.sddot.size - 1))
+        return self.load_shares[stage]
 
 
 def _hermite(times, values, rates):

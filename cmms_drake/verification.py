@@ -1,9 +1,9 @@
 """Independent checks of a :class:`~cmms_drake.trajectories.Plan` by Drake's inverse dynamics.
 
 Along the plan's own s(t), sampled ``resolution`` times per stage, the joint
-motion q(s(t)) gives v and vdot; ``CalcInverseDynamics`` of the two-arm plant
-with the free bar gives each arm's torque without the grasp and the wrench P
-the bar needs. The plan's wrench trajectory then gives the joint torques
+motion q(s(t)) gives v and vdot; ``CalcInverseDynamics`` of the plant of all
+arms with the free object gives each arm's torque without the grasp and the
+wrench P the object needs. The plan's wrench trajectory then gives the joint torques
 tau_i = ID_i + J_i^T F_i, checked against the limits, and sum_i F_i against P.
 """
 
@@ -20,9 +20,10 @@ class PlanCheck(NamedTuple):
 
     Attributes:
         times: sample times, shape (M,), s.
-        torques: recomputed joint torques, shape (M, 6), N m.
+        torques: recomputed joint torques, shape (M, n), N m.
         torque_ratio: max over samples and joints of |tau| / limit (<= 1 within limits).
         worst_joint: (arm, joint), counted from 1, where the ratio is largest.
+        worst_s: s where the ratio is largest.
         wrench_error: max |sum_i F_i - P| over samples, relative to max |P|.
     """
 
@@ -31,6 +32,7 @@ class PlanCheck(NamedTuple):
     torque_ratio: float
     worst_joint: tuple
     wrench_error: float
+    worst_s: float = None
 
 
 def check_plan(plan, resolution=10):
@@ -43,23 +45,24 @@ def check_plan(plan, resolution=10):
     s = plan.path_parameter(times)
     sdot = np.array([s_traj.EvalDerivative(t, 1)[0, 0] for t in times])
     sddot = np.array([s_traj.EvalDerivative(t, 2)[0, 0] for t in times])
-    limits = plan.scenario.torque_limits_array.ravel()
+    limits = plan.problem.torque_limits
     forces = MultibodyForces(plant)
     torques, errors, scale = [], [], 0.0
-    arm_v = [dynamics.model.arm_velocity_indices(i) for i in range(2)]
-    bar_v = np.arange(dynamics.model.bar.floating_velocities_start_in_v(),
-                      dynamics.model.bar.floating_velocities_start_in_v() + 6)
+    arm_v = np.concatenate([dynamics.model.arm_velocity_indices(i) for i in range(plan.system.num_arms)])
+    start = dynamics.model.bar.floating_velocities_start_in_v()
+    bar_v = np.arange(start, start + 6)
     for k, c in enumerate(dynamics.evaluate_many(s)):
         vdot = dynamics.set_motion(context, c, sdot[k], sddot[k])
         plant.CalcForceElementsContribution(context, forces)
         generalized = plant.CalcInverseDynamics(context, vdot, forces)
-        F = plan.wrenches.value(times[k]).reshape(2, 6)
-        torques.append(np.concatenate([generalized[arm_v[arm]] + c.J[arm].T @ F[arm] for arm in range(2)]))
+        F = plan.wrenches.value(times[k]).reshape(-1, 6)
+        torques.append(generalized[arm_v] + c.jacobian_transpose(F))
         P = generalized[bar_v]
-        errors.append(np.abs(F[0] + F[1] - P).max())
+        errors.append(np.abs(np.einsum("kij,kj->i", c.B, F) - P).max())
         scale = max(scale, np.abs(P).max())
     torques = np.array(torques)
     ratios = np.abs(torques) / limits
-    worst = np.unravel_index(np.argmax(ratios), ratios.shape)[1]
-    return PlanCheck(times, torques, float(ratios.max()), (worst // 3 + 1, worst % 3 + 1),
-                     float(max(errors) / scale))
+    sample, worst = np.unravel_index(np.argmax(ratios), ratios.shape)
+    arm = next(k for k, part in enumerate(dynamics.slices) if part.start <= worst < part.stop)
+    return PlanCheck(times, torques, float(ratios.max()), (arm + 1, int(worst - dynamics.slices[arm].start) + 1),
+                     float(max(errors) / scale), float(s[sample]))

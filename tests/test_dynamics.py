@@ -62,13 +62,13 @@ def test_jacobian_transpose_carries_the_object(carrier):
         q, v, vdot = np.zeros(6), np.zeros(6), np.zeros(6)
         for arm in range(2):
             index = welded.arm_velocity_indices(arm)
-            q[index], v[index] = c.q[arm], c.dq[arm] * sdot
-            vdot[index] = c.dq[arm] * sddot + c.ddq[arm] * sdot ** 2
+            q[index], v[index] = c.q[c.slices[arm]], c.dq[c.slices[arm]] * sdot
+            vdot[index] = c.dq[c.slices[arm]] * sddot + c.ddq[c.slices[arm]] * sdot ** 2
         plant.SetPositions(context, q)
         plant.SetVelocities(context, v)
         expected = inverse_dynamics(plant, context, vdot)
         for arm in range(2):
-            np.testing.assert_allclose(torques[arm], expected[welded.arm_velocity_indices(arm)],
+            np.testing.assert_allclose(torques[c.slices[arm]], expected[welded.arm_velocity_indices(arm)],
                                        rtol=1e-9, atol=1e-9 * np.abs(expected).max())
 
 
@@ -80,7 +80,7 @@ def test_jacobians_move_the_object_with_the_path(problem_51):
         point = dynamics.path.evaluate(s)
         expected = np.array([0, 0, 0, point.dp[0], 0, point.dp[1]])
         for arm in range(2):
-            np.testing.assert_allclose(c.J[arm] @ c.dq[arm], expected, atol=1e-12)
+            np.testing.assert_allclose(c.J[arm] @ c.dq[c.slices[arm]], expected, atol=1e-12)
 
 
 def test_soft_contact_maps_grasp_forces_to_the_centre_of_mass():
@@ -93,7 +93,7 @@ def test_soft_contact_maps_grasp_forces_to_the_centre_of_mass():
         np.testing.assert_allclose(c.B[arm] @ wrench, np.concatenate([np.cross(r, f), f]), atol=1e-12)
         # J_i is the tip's Jacobian: its point moves with the grasp point.
         point = dynamics.path.evaluate(0.4)
-        np.testing.assert_allclose(c.J[arm][3:] @ c.dq[arm], [point.dp[0], 0, point.dp[1]], atol=1e-12)
+        np.testing.assert_allclose(c.J[arm][3:] @ c.dq[c.slices[arm]], [point.dp[0], 0, point.dp[1]], atol=1e-12)
 
 
 class TurningArc(ObjectPath):
@@ -134,4 +134,4 @@ def test_curved_turning_path_equals_inverse_dynamics():
         np.testing.assert_allclose(c.required_wrench(sdot, sddot), expected[bar_v], atol=1e-9 * scale)
         # The tips turn with the bar: J_i q_i' is the bar's spatial velocity per unit sdot at its centre.
         for arm in range(2):
-            np.testing.assert_allclose(c.J[arm] @ c.dq[arm], v1[bar_v], atol=1e-12)
+            np.testing.assert_allclose(c.J[arm] @ c.dq[c.slices[arm]], v1[bar_v], atol=1e-12)

@@ -13,9 +13,9 @@ def test_tips_hold_the_grasps_along_the_path(problem_51):
     scenario = problem_51.scenario
     for s in np.linspace(0, 1, 7):
         joints = dynamics.joint_path.evaluate(s)
-        assert np.all(joints.q[:, 1] > 0), "both elbows bend counter-clockwise (q2 > 0)"
+        assert np.all(joints.q[[1, 4]] > 0), "both elbows bend counter-clockwise (q2 > 0)"
         for arm in range(2):
-            plant.SetPositions(context, model.arms[arm], joints.q[arm])
+            plant.SetPositions(context, model.arms[arm], joints.q[dynamics.slices[arm]])
         point = dynamics.path.evaluate(s)
         X_WB = plane_to_world(point.p, point.theta)
         for arm, tip in enumerate(model.tips):

@@ -25,7 +25,7 @@ def test_torque_ratio_is_one_exactly_at_the_lpp_bounds(problem_52, s, sdot):
     bounds = problem_52.acceleration_bounds(s, sdot, "lpp")
     program = problem_52.torque_ratio_program()
     width = bounds.sddot_max - bounds.sddot_min
-    limits = problem_52.scenario.torque_limits_array
+    limits = problem_52.torque_limits
     for u, inside in ((bounds.sddot_min, 0), (bounds.sddot_max, 0), (bounds.sddot_min + width / 2, -1),
                       (bounds.sddot_max + 0.05 * width, +1), (bounds.sddot_min - 0.05 * width, +1)):
         ratio, torques, wrenches = program.ratio(c, sdot ** 2, u)

@@ -93,5 +93,5 @@ def test_plans_along_a_path_given_on_the_input_port():
 
 def test_a_wrong_object_on_the_path_port_is_the_package_error():
     planner = CmmsPlanner(problem_for("5.1").scenario, method="old", num_gridpoints=30)
-    with pytest.raises(CmmsError, match="path must be a cmms_drake.ObjectPath, got dict"):
+    with pytest.raises(CmmsError, match="path must be a cmms_drake.ObjectPath or PosePath, got dict"):
         run(planner, 0.01, {"start": (0.35, 1.0)})
