@@ -1,0 +1,115 @@
+"""The general system description: validation at the boundary, limits from the models, overrides."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.geometry import Box
+from pydrake.math import RigidTransform
+
+import cmms_drake
+from cmms_drake import Arm, CarriedObject, CmmsError, CooperativeSystem, UnreachableError
+from cmms_drake.planning import plan
+
+# One revolute link with no effort limit in its model.
+BARE_ARM = """<?xml version="1.0"?>
+<sdf version="1.9"><model name="bare">
+  <link name="base"/>
+  <link name="link"><inertial><mass>1</mass><inertia><ixx>0.01</ixx><iyy>0.01</iyy><izz>0.01</izz>
+    <ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial></link>
+  <frame name="tip" attached_to="link"><pose>0.5 0 0 0 0 0</pose></frame>
+  <joint name="hinge" type="revolute"><parent>base</parent><child>link</child>
+    <axis><xyz>0 -1 0</xyz></axis></joint>
+</model></sdf>
+"""
+
+
+def bar_system(**changes):
+    return dataclasses.replace(cmms_drake.paper_scenario("5.1").to_system(), **changes)
+
+
+def test_paper_scenario_is_a_preset_of_the_general_system():
+    system = cmms_drake.paper_scenario("5.3").to_system()
+    assert isinstance(system, CooperativeSystem) and system.num_arms == 2
+    assert system.arms[1].effort_limits == (70.0, 50.0, 30.0)
+    assert cmms_drake.paper_scenario("5.3").to_system() is system  # cached: one prepared problem
+    assert cmms_drake.paper_pair("5.3") == cmms_drake.paper_scenario("5.3")
+    lower, upper = cmms_drake.paper_scenario("5.2").to_system().internal_force_limits
+    np.testing.assert_array_equal(upper[:, [1, 5]], 10.0)
+    assert np.isinf(upper[:, [0, 2, 3, 4]]).all()
+
+
+def test_limits_come_from_the_model_unless_overridden():
+    base = cmms_drake.paper_scenario("5.1").to_system()
+    arms = tuple(dataclasses.replace(arm, effort_limits=cmms_drake.FROM_MODEL) for arm in base.arms)
+    problem = cmms_drake.CmmsProblem(base.replace(arms=arms))
+    np.testing.assert_array_equal(problem.torque_limits, [100.0, 80.0, 50.0] * 2)  # the SDF's
+    assert np.isinf(problem.limits.velocity).all()  # the SDF gives none
+    assert problem.limits.names[4] == "arm 2 joint 2"
+
+
+def test_a_model_without_effort_limits_needs_an_override(tmp_path):
+    model = tmp_path / "bare.sdf"
+    model.write_text(BARE_ARM)
+    arm = Arm(model=str(model), grasp=RigidTransform(), base_frame="base", name="bare arm")
+    one_arm = bar_system(arms=(arm,), internal_wrenches=None)
+    with pytest.raises(CmmsError, match="bare arm joint 1 .*hinge.*effort_limits="):
+        cmms_drake.joint_limits(cmms_drake.build_plant(one_arm), one_arm)
+    system = one_arm.replace(arms=(dataclasses.replace(arm, effort_limits=None),))
+    limits = cmms_drake.joint_limits(cmms_drake.build_plant(system), system)
+    assert np.isinf(limits.effort).all()
+
+
+def test_velocity_limits_are_refused_until_the_planner_enforces_them():
+    system = cmms_drake.three_planar_arms(velocity_limits=(3.0, 3.0, 3.0))
+    with pytest.raises(CmmsError, match="arm 1 joint 1 has a joint velocity limit of 3 .*velocity_limits=None"):
+        plan(system, "lpp", num_gridpoints=20)
+
+
+def test_an_unknown_end_effector_frame_names_the_arm():
+    arm = dataclasses.replace(bar_system().arms[1], end_effector_frame="hand")
+    with pytest.raises(CmmsError, match="arm 2 has no frame named 'hand'"):
+        cmms_drake.CmmsProblem(bar_system(arms=(bar_system().arms[0], arm)))
+
+
+def test_an_unreachable_grasp_names_the_arm_and_s():
+    far = cmms_drake.StraightLinePath((2.5, 1.0), (2.6, 1.2))
+    with pytest.raises(UnreachableError, match="arm 1 cannot reach the grasp at s = 0"):
+        cmms_drake.CmmsProblem(bar_system(path=far))
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: bar_system(arms=()), "non-empty sequence"),
+    (lambda: bar_system(internal_wrenches=np.ones((2, 6))), "sum to zero"),
+    (lambda: bar_system(internal_wrenches=np.zeros((3, 6))), "shape"),
+    (lambda: bar_system(internal_force_limits=(np.zeros((3, 6)), np.ones((3, 6)))), "shape \\(2, 6\\)"),
+    (lambda: bar_system(contact="glued"), "contact"),
+    (lambda: bar_system(path="line"), "path must be"),
+    (lambda: bar_system(gravity=(0, 0, "down")), "gravity"),
+    (lambda: CarriedObject(mass=True, inertia=np.eye(3)), "object mass must be a number"),
+    (lambda: CarriedObject(mass=-1.0, inertia=np.eye(3)), "positive"),
+    (lambda: CarriedObject(mass=1.0, inertia=-np.eye(3)), "positive semi-definite"),
+    (lambda: CarriedObject(mass=1.0, inertia=np.eye(3), geometry="box"), "Shape"),
+    (lambda: Arm(model="a.sdf", grasp=np.eye(4)), "RigidTransform"),
+    (lambda: Arm(model="a.sdf", grasp=RigidTransform(), effort_limits=(1.0, "x")), "entry 2 must be a number"),
+    (lambda: Arm(model="a.sdf", grasp=RigidTransform(), velocity_limits=(1.0, -2.0)), "must be positive"),
+    (lambda: Arm(model="a.sdf", grasp=RigidTransform(), nominal_positions=(0.0, np.nan)), "finite"),
+    (lambda: Arm(model="a.sdf", grasp=RigidTransform(), planar_elbow_sign=2), "planar_elbow_sign"),
+])
+def test_bad_descriptions_are_the_package_error(make, message):
+    with pytest.raises(CmmsError, match=message):
+        make()
+
+
+def test_limit_counts_must_match_the_joints():
+    arm = dataclasses.replace(bar_system().arms[0], effort_limits=(100.0, 80.0))
+    with pytest.raises(CmmsError, match="arm 1 has 3 joints but 2 effort_limits"):
+        cmms_drake.CmmsProblem(bar_system(arms=(arm, bar_system().arms[1])))
+
+
+def test_object_geometry_and_inertia_reach_the_plant():
+    carried = CarriedObject(2.5, np.diag([0.01, 0.02, 0.03]), geometry=Box(0.2, 0.05, 0.05), name="plate")
+    model = cmms_drake.build_plant(bar_system(object=carried))
+    assert model.bar.name() == "plate" and model.bar.default_mass() == 2.5
+    np.testing.assert_allclose(model.bar.default_rotational_inertia().CopyToFullMatrix3(),
+                               np.diag([0.01, 0.02, 0.03]))
