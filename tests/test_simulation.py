@@ -8,7 +8,8 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from cmms_drake import CmmsError
+from cmms_drake import CmmsError, three_planar_arms
+from cmms_drake.planning import plan
 from cmms_drake.simulation import simulate
 from conftest import plan_for
 
@@ -44,26 +45,44 @@ def test_pure_feedforward_drifts_but_stays_close(results, case, method):
     assert tracked.max_tracking_error < feedforward.max_tracking_error < 2e-2
 
 
-def test_recording_renders_in_headless_chromium(tmp_path):
+def render(html, tmp_path):
+    """A headless-Chromium screenshot of a Meshcat recording, as an RGB array (H, W, 3)."""
     chromium = shutil.which("chromium")
     if chromium is None:
         if os.environ.get("CI"):
             pytest.fail(".ci/run installs chromium; it is missing")
-        pytest.skip("Debian's chromium is not installed")
-    html = tmp_path / "recording.html"
-    result = simulate(plan_for("5.1", "old"), html_path=str(html))
-    assert result.html_path == str(html) and html.stat().st_size > 10_000
+        pytest.skip("Debian's chromium is not installed (apt-get install chromium)")
     shot = tmp_path / "shot.png"
     subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
                     "--use-angle=swiftshader", "--disable-background-networking", "--disable-component-update",
                     "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=5000",
                     "--window-size=800,600", f"--screenshot={shot}", html.as_uri()],
                    check=True, capture_output=True, timeout=180)
-    image = matplotlib.image.imread(shot)[..., :3]
+    return matplotlib.image.imread(shot)[..., :3]
+
+
+def test_recording_renders_in_headless_chromium(tmp_path):
+    html = tmp_path / "recording.html"
+    result = simulate(plan_for("5.1", "old"), html_path=str(html))
+    assert result.html_path == str(html) and html.stat().st_size > 10_000
+    image = render(html, tmp_path)
     # Meshcat's background and grid are grey; the arms are blue and the bar red.
     blue = (image[..., 2] - image[..., 0] > 0.25).mean()
     red = (image[..., 0] - image[..., 2] > 0.4).mean()
     assert blue > 0.005 and red > 0.0002, (blue, red)
+
+
+def test_three_arms_track_their_plan_and_render(tmp_path):
+    system = three_planar_arms()
+    result = plan(system, "lpp", num_gridpoints=100)
+    html = tmp_path / "three_arms.html"
+    run = simulate(result, html_path=str(html))
+    assert run.torques.shape[1] == 9
+    assert run.max_tracking_error < 5e-3  # m; measured 2.1 mm
+    assert run.final_error < 1e-3
+    image = render(html, tmp_path)
+    blue = (image[..., 2] - image[..., 0] > 0.25).mean()
+    assert blue > 0.005, blue
 
 
 @pytest.mark.parametrize("options, message", [({"time_step": 0.0}, "time_step must be a positive"),

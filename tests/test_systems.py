@@ -95,3 +95,15 @@ def test_a_wrong_object_on_the_path_port_is_the_package_error():
     planner = CmmsPlanner(problem_for("5.1").scenario, method="old", num_gridpoints=30)
     with pytest.raises(CmmsError, match="path must be a cmms_drake.ObjectPath or PosePath, got dict"):
         run(planner, 0.01, {"start": (0.35, 1.0)})
+
+
+def test_ports_are_sized_by_the_system():
+    from cmms_drake import three_planar_arms
+    planner = CmmsPlanner(three_planar_arms(), num_gridpoints=30)
+    sizes = {name: planner.GetOutputPort(name).size() for name in PORTS}
+    assert sizes == {"desired_state": 18, "feedforward_torque": 9, "load_share": 2, "path_state": 2}
+
+
+def test_a_plan_of_another_system_is_refused():
+    with pytest.raises(CmmsError, match="plan of another system"):
+        CmmsPlanner(problem_for("5.3").scenario, plan=plan_for("5.1", "old"))
