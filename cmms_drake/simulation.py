@@ -11,9 +11,10 @@ limits, into the plant's actuation input, and a Meshcat visualizer.
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.geometry import Meshcat, MeshcatVisualizer
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Meshcat, MeshcatVisualizer
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.tree import BodyIndex
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import PidController
@@ -104,6 +105,7 @@ def build_simulation(scenario, plan, time_step=DEFAULT_TIME_STEP, pd=True, kp=DE
         X_LinkObject = tip.GetFixedPoseInBodyFrame() @ arm.grasp
         plant.AddWeldConstraint(tip.body(), X_LinkObject, model.bar, RigidTransform())
     plant.Finalize()
+    _exclude_collisions(plant, scene_graph)
     planner = builder.AddNamedSystem("planner", CmmsPlanner(scenario, plan=plan))
     limits = plan.problem.torque_limits
     n = limits.size
@@ -131,6 +133,14 @@ def build_simulation(scenario, plan, time_step=DEFAULT_TIME_STEP, pd=True, kp=DE
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
     return Simulation(builder.Build(), plant, model, planner, visualizer, state_log, torque_log)
+
+
+def _exclude_collisions(plant, scene_graph):
+    """No contact between any of the plant's bodies: the plan has none (the arms' collision
+    geometry from their models stays registered for the user's own queries)."""
+    frames = [plant.GetBodyFrameIdIfExists(BodyIndex(i)) for i in range(plant.num_bodies())]
+    everything = GeometrySet([frame for frame in frames if frame is not None])
+    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(everything))
 
 
 def _connect_actuation(builder, plant, model, saturation):
