@@ -27,7 +27,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from cmms_drake.errors import CmmsError
-from cmms_drake.kinematics import PlanarArmPath, SystemJointPath
+from cmms_drake.continuation import ContinuationJointPath
+from cmms_drake.kinematics import GivenArmPath, PlanarArmPath, SystemJointPath
 from cmms_drake.model import build_plant
 from cmms_drake.path import ObjectPath, check_path_parameter
 from cmms_drake.pose_path import PlanarPosePath, PosePath, as_pose_path
@@ -138,10 +139,12 @@ class PathDynamics:
 
     def _arm_path(self, k):
         arm = self.system.arms[k]
+        if arm.joint_path is not None:
+            return GivenArmPath(arm.joint_path, self.plant, self.model.arms[k], self.model.tips[k], arm.grasp,
+                                self.pose_path, arm.label(k))
         if arm.planar_elbow_sign is not None and isinstance(self.pose_path, PlanarPosePath):
             return PlanarArmPath(self.pose_path, self.model.arm_geometry(k), arm.grasp, arm.planar_elbow_sign,
                                  arm.label(k))
-        from cmms_drake.continuation import ContinuationJointPath
         return ContinuationJointPath(self.plant, self.model.arms[k], self.model.tips[k], arm.grasp,
                                      self.pose_path, arm.nominal_positions, arm.label(k))
 

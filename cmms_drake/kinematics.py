@@ -12,6 +12,7 @@ from typing import NamedTuple
 import numpy as np
 
 from pydrake.math import RotationMatrix
+from pydrake.trajectories import Trajectory
 
 from cmms_drake.errors import CmmsError, UnreachableError
 
@@ -179,3 +180,53 @@ class SystemJointPath:
     def check_reachable(self, num_samples=201):
         """Raise UnreachableError at the first unreachable s of a uniform sample (ends included)."""
         self.evaluate_many(np.linspace(0.0, 1.0, num_samples))
+
+
+class GivenArmPath:
+    """A joint path the user gives for one arm: a Drake ``Trajectory`` q(s) over s in [0, 1].
+
+    q' and q'' are the trajectory's own derivatives. The grasp must close along it: at
+    ``num_samples`` values of s the end-effector frame E must hold the object's pose,
+    X_WE(q(s)) X_EO = X_WO(s), to ``CLOSURE_TOLERANCE`` (m, and rad of rotation).
+
+    Args:
+        trajectory: a ``pydrake.trajectories.Trajectory`` with n rows (the arm's joints in
+            velocity order), defined at least on [0, 1], twice differentiable.
+        plant, instance, frame: the finalized plant, the arm's model instance and its
+            end-effector Frame E.
+        grasp: X_EO (``RigidTransform``).
+        path: the object's :class:`~cmms_drake.pose_path.PosePath`.
+        arm: the arm's name, for messages.
+    """
+
+    CLOSURE_TOLERANCE = 1e-6
+
+    def __init__(self, trajectory, plant, instance, frame, grasp, path, arm, num_samples=201):
+        self.arm, n = arm, len(plant.GetPositionsFromArray(instance, np.zeros(plant.num_positions())))
+        if not isinstance(trajectory, Trajectory) or trajectory.rows() != n or trajectory.cols() != 1:
+            raise CmmsError(f"{arm}: joint_path must be a Drake Trajectory of {n} rows (its joints) in s")
+        if trajectory.start_time() > 0.0 or trajectory.end_time() < 1.0:
+            raise CmmsError(f"{arm}: joint_path covers s in [{trajectory.start_time():g}, "
+                            f"{trajectory.end_time():g}], not [0, 1]")
+        self.trajectory = trajectory
+        self._derivatives = (trajectory.MakeDerivative(1), trajectory.MakeDerivative(2))
+        self._check_closure(plant, instance, frame, grasp, path, np.linspace(0.0, 1.0, num_samples))
+
+    def evaluate_many(self, s):
+        """(q, q', q''), each shape (m, n), at the path parameters ``s`` (m,)."""
+        s = np.asarray(s, dtype=float)
+        return tuple(np.column_stack([part.value(value).ravel() for value in s]).T
+                     for part in (self.trajectory, *self._derivatives))
+
+    def _check_closure(self, plant, instance, frame, grasp, path, s):
+        context = plant.CreateDefaultContext()
+        points, (q, _, _) = path.evaluate_many(s), self.evaluate_many(s)
+        for k, value in enumerate(s):
+            plant.SetPositions(context, instance, q[k])
+            held = frame.CalcPoseInWorld(context) @ grasp
+            position = np.linalg.norm(held.translation() - points.p[k])
+            rotation = RotationMatrix(points.R[k]).InvertAndCompose(held.rotation()).ToAngleAxis().angle()
+            if not (position <= self.CLOSURE_TOLERANCE and abs(rotation) <= self.CLOSURE_TOLERANCE):
+                raise UnreachableError(
+                    f"{self.arm}'s joint_path does not hold the object at s = {value:.6g}: the grasp is "
+                    f"{position:.3g} m and {abs(rotation):.3g} rad off (tolerance {self.CLOSURE_TOLERANCE:g})")

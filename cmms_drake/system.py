@@ -59,6 +59,9 @@ class Arm:
         effort_limits, velocity_limits, acceleration_limits: per joint (n,), in N m
             (or N), rad/s and rad/s^2; :data:`FROM_MODEL` reads them from the model;
             None (or inf entries) is unbounded. Bounds are symmetric.
+        joint_path: optionally the arm's joint path given directly: a Drake ``Trajectory``
+            q(s) of n rows over s in [0, 1] (its derivatives are q', q''); the grasp must
+            close along it to 1e-6 m and 1e-6 rad. None: found by inverse kinematics.
     """
 
     model: str
@@ -73,6 +76,7 @@ class Arm:
     effort_limits: object = FROM_MODEL
     velocity_limits: object = FROM_MODEL
     acceleration_limits: object = FROM_MODEL
+    joint_path: object = None
 
     def __post_init__(self):
         if not isinstance(self.model, str) or not self.model:

@@ -113,3 +113,36 @@ def test_object_geometry_and_inertia_reach_the_plant():
     assert model.bar.name() == "plate" and model.bar.default_mass() == 2.5
     np.testing.assert_allclose(model.bar.default_rotational_inertia().CopyToFullMatrix3(),
                                np.diag([0.01, 0.02, 0.03]))
+
+
+def given_joint_paths(system, samples=401):
+    """Each arm's closed-form joint path as a Drake spline of s (q and q' exact at the samples)."""
+    from pydrake.trajectories import PiecewisePolynomial
+    dynamics = cmms_drake.CmmsProblem(system).dynamics
+    s = np.linspace(0.0, 1.0, samples)
+    joints = dynamics.joint_path.evaluate_many(s)
+    return [PiecewisePolynomial.CubicHermite(s, joints.q[:, part].T, joints.dq[:, part].T)
+            for part in dynamics.slices]
+
+
+def test_joint_paths_given_directly_plan_like_the_closed_form():
+    system = cmms_drake.paper_scenario("5.1").to_system()
+    arms = tuple(dataclasses.replace(arm, joint_path=path)
+                 for arm, path in zip(system.arms, given_joint_paths(system)))
+    given = plan(system.replace(arms=arms), "old", num_gridpoints=50)
+    closed_form = plan(system, "old", num_gridpoints=50)
+    assert given.traversal_time == pytest.approx(closed_form.traversal_time, rel=1e-4)
+
+
+def test_a_given_joint_path_must_hold_the_grasp():
+    system = cmms_drake.paper_scenario("5.1").to_system()
+    paths = given_joint_paths(system)
+    from pydrake.trajectories import PiecewisePolynomial
+    shifted = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.column_stack([paths[1].value(0.0)] * 2) + 1e-3)
+    arms = (dataclasses.replace(system.arms[0], joint_path=paths[0]),
+            dataclasses.replace(system.arms[1], joint_path=shifted))
+    with pytest.raises(UnreachableError, match="arm 2's joint_path does not hold the object at s = 0"):
+        cmms_drake.CmmsProblem(system.replace(arms=arms))
+    wrong_rows = dataclasses.replace(system.arms[0], joint_path=PiecewisePolynomial(np.zeros((2, 1))))
+    with pytest.raises(CmmsError, match="arm 1: joint_path must be a Drake Trajectory of 3 rows"):
+        cmms_drake.CmmsProblem(system.replace(arms=(wrong_rows, system.arms[1])))
