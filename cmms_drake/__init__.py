@@ -17,12 +17,19 @@ from cmms_drake.pose_path import LinearPosePath, PiecewisePosePath, PlanarPosePa
 from cmms_drake.robots import MissingExtraError
 from cmms_drake.scenario import Scenario, paper_scenario
 from cmms_drake.system import FROM_MODEL, Arm, CarriedObject, CooperativeSystem
+from cmms_drake.planning import plan
+from cmms_drake.simulation import build_simulation, simulate
+from cmms_drake.systems import CmmsPlanner
+from cmms_drake.trajectories import Plan
+from cmms_drake.verification import PlanCheck, check_plan
+from cmms_drake import plots
 
 __all__ = [
-    "AccelerationBounds", "Arm", "CarriedObject", "CmmsError", "CmmsModel", "CmmsProblem",
+    "AccelerationBounds", "Arm", "CarriedObject", "CmmsError", "CmmsModel", "CmmsPlanner", "CmmsProblem",
     "CooperativeSystem", "DiscretizationError", "DynamicsCoefficients", "FROM_MODEL", "InfeasibleError",
     "JointLimits", "LinearPosePath", "MissingExtraError", "ObjectPath", "PathDynamics", "PathPoint",
-    "PiecewisePosePath", "PlanarPosePath", "PosePath", "PosePoint", "Scenario", "StraightLinePath",
-    "SwitchingError", "UnreachableError", "acceleration_bounds", "add_cmms_model", "build_plant",
-    "joint_limits", "paper_pair", "paper_scenario", "three_planar_arms", "ur5_pair",
+    "PiecewisePosePath", "Plan", "PlanCheck", "PlanarPosePath", "PosePath", "PosePoint", "Scenario",
+    "StraightLinePath", "SwitchingError", "UnreachableError", "acceleration_bounds", "add_cmms_model",
+    "build_plant", "build_simulation", "check_plan", "joint_limits", "paper_pair", "paper_scenario", "plan",
+    "plots", "simulate", "three_planar_arms", "ur5_pair",
 ]

@@ -14,8 +14,9 @@ from cmms_drake.dynamics import PathDynamics, check_speed
 from cmms_drake.errors import CmmsError, InfeasibleError
 from cmms_drake.lpp import LppProblem, TorqueRatioProgram
 from cmms_drake.model import joint_limits
-from cmms_drake.old import (TWO_ARMS, binding_rows, fixed_shares, fixed_split_interval, load_split_rows,
-                            optimal_load_distribution)
+from cmms_drake import old, simplex
+from cmms_drake.kinematic_limits import KinematicLimits, kinematic_rows
+from cmms_drake.old import TWO_ARMS, binding_rows, fixed_shares, fixed_split_interval, optimal_load_distribution
 from cmms_drake.path import check_path_parameter
 from cmms_drake.scenario import scenario_internal_bounds  # noqa: F401 (re-exported)
 from cmms_drake.system import as_system, check_internal_bounds
@@ -66,6 +67,7 @@ class CmmsProblem:
                                  if internal_force_bounds is not None else self.system.internal_force_limits)
         self._programs = {}
         self.internal_wrench = self.system.internal_wrenches
+        self.kinematic_limits = KinematicLimits(self.limits.velocity, self.limits.acceleration)
 
     @property
     def torque_limits(self):
@@ -77,7 +79,8 @@ class CmmsProblem:
         shares of :meth:`shares`), discretization and regularization, built on first use."""
         shares = None if load_split is None else self.shares(load_split)
         return self._program((shares, interpolation, regularized), LppProblem, shares,
-                             interpolation=interpolation, regularized=regularized)
+                             interpolation=interpolation, regularized=regularized,
+                             kinematic_limits=self.kinematic_limits)
 
     def torque_ratio_program(self, load_split=None):
         """The :class:`~cmms_drake.lpp.TorqueRatioProgram` for a load split, built on first use."""
@@ -100,8 +103,8 @@ class CmmsProblem:
         """The :class:`~cmms_drake.old.ShareLine` and alpha range of a split method."""
         if method == "old":
             if self.system.num_arms != 2:
-                raise CmmsError(f"method 'old' (the closed form of Sec. 4) is for two arms; this system has "
-                                f"{self.system.num_arms}: use 'lpp' or 'fixed' with alpha= shares")
+                raise CmmsError(f"the closed form of OLD (Sec. 4) is for two arms; this system has "
+                                f"{self.system.num_arms} (OLD over the simplex takes their rows per arm)")
             return TWO_ARMS, (0.0, 1.0)
         shares = self.shares(alpha)
         if self.system.num_arms == 2:
@@ -126,8 +129,15 @@ class CmmsProblem:
             return AccelerationBounds(status.minimum.sddot, status.maximum.sddot, reported, reported)
         if self.system.contact != "rigid":
             raise CmmsError(f"method {method!r} (the load split of eq. 29) needs rigid contact")
+        if method == "old" and self.system.num_arms > 2:
+            result = simplex.simplex_load_distribution(simplex.at_speed(self.simplex_rows(c), sdot ** 2))
+            if result is None:
+                raise InfeasibleError(f"no admissible path acceleration at s = {s:.6g}, sdot = {sdot:.6g} 1/s "
+                                      "for any load split over the simplex", s, sdot)
+            return AccelerationBounds(result.y_min, result.y_max, tuple(map(float, result.alpha_min)),
+                                      tuple(map(float, result.alpha_max)))
         line, alpha_range = self.share_line(method, alpha)
-        rows = load_split_rows(c, sdot, self.internal_wrench, self.torque_limits, line)
+        rows = old.at_speed(self.split_rows(c, line), sdot ** 2)
         if method == "fixed":
             low, high = fixed_split_interval(rows, alpha_range[0])
             if low > high:
@@ -138,6 +148,22 @@ class CmmsProblem:
             raise self._split_infeasible(rows, s, sdot)
         return AccelerationBounds(*result)
 
+    def split_rows(self, coefficients, line):
+        """The rows of a split method at one path point: torques (eq. 21) and the joints'
+        velocity and acceleration limits, in (alpha, sddot, sdot^2)."""
+        rows = old.stage_rows(coefficients, self.internal_wrench, self.torque_limits, line)
+        if not self.kinematic_limits.bounded:
+            return rows
+        return old.stacked(rows, kinematic_rows(coefficients, self.kinematic_limits))
+
+    def simplex_rows(self, coefficients):
+        """Each arm's rows in (alpha_i, sddot, sdot^2) for OLD over the simplex; the joints'
+        velocity and acceleration rows (free of alpha) go with arm 1's."""
+        rows = list(simplex.simplex_rows(coefficients, self.internal_wrench, self.torque_limits))
+        if self.kinematic_limits.bounded:
+            rows[0] = old.stacked(rows[0], kinematic_rows(coefficients, self.kinematic_limits))
+        return tuple(rows)
+
     def _reported(self, alpha):
         """How bounds report a split: arm 1's share for two arms, else the K shares."""
         shares = self.shares(alpha)
@@ -145,11 +171,19 @@ class CmmsProblem:
 
     def _split_infeasible(self, rows, s, sdot, alphas=None):
         upper, lower, alpha = binding_rows(rows, alphas)
-        names = self.limits.names
+        labels = [(name, "torque") for name in self.limits.names] + self._kinematic_labels()
+        (a, kind_a), (b, kind_b) = labels[upper], labels[lower]
+        conflict = (f"{a} and {b} {kind_a} limits" if kind_a == kind_b
+                    else f"{a} {kind_a} and {b} {kind_b} limits")
         return InfeasibleError(
             f"no admissible path acceleration at s = {s:.6g}, sdot = {sdot:.6g} 1/s for any load "
-            f"split (closest at alpha = {alpha:.4g}: {names[upper]} and {names[lower]} "
-            "torque limits conflict)", s, sdot)
+            f"split (closest at alpha = {alpha:.4g}: {conflict} conflict)", s, sdot)
+
+    def _kinematic_labels(self):
+        """(joint, kind) of the rows that :func:`~cmms_drake.kinematic_limits.kinematic_rows` adds."""
+        names, limits = self.limits.names, self.kinematic_limits
+        return [(names[j], "velocity") for j in np.flatnonzero(np.isfinite(limits.velocity))] + \
+            [(names[j], "acceleration") for j in np.flatnonzero(np.isfinite(limits.acceleration))]
 
 
 def check_alpha(alpha, num_arms=2):

@@ -57,8 +57,16 @@ def carrier_arm(alpha, num_arms):
     return shares.index(1.0)
 
 
+def _reordered(values, order):
+    """``values`` (n,) in the planner's joint order, placed at ``order`` (n,) of the welded plant."""
+    result = np.empty(len(values))
+    result[order] = values
+    return result
+
+
 class DrakeToppraBaseline:
-    """Drake's Toppra on the welded plant of a one-arm split (built once, solved on demand).
+    """Drake's Toppra on the welded plant of a one-arm split (built once, solved on demand), with
+    the system's torque limits and its joint velocity and acceleration limits where it has any.
 
     Args:
         scenario: a :class:`~cmms_drake.system.CooperativeSystem` or a paper Scenario.
@@ -72,10 +80,10 @@ class DrakeToppraBaseline:
         self.scenario = scenario
         carrier = carrier_arm(alpha, problem.system.num_arms)
         self.model, self.path = welded_joint_path(scenario, carrier, problem)
-        # The welded plant's velocity order is its own; the limits follow each arm's joints.
-        self.limits = np.zeros(self.model.plant.num_velocities())
-        for arm, rows in enumerate(problem.dynamics.slices):
-            self.limits[self.model.arm_velocity_indices(arm)] = problem.torque_limits[rows]
+        # The welded plant's velocity order is its own; each limit follows its arm's joints.
+        order = np.concatenate([self.model.arm_velocity_indices(arm) for arm in range(len(problem.dynamics.slices))])
+        self.limits, self.velocity_limits, self.acceleration_limits = (
+            _reordered(values, order) for values in (problem.torque_limits, *problem.kinematic_limits))
 
     def solve(self, gridpoints, discretization="interpolation"):
         """:class:`ToppraResult` on ``gridpoints``; raises InfeasibleError if Toppra finds none."""
@@ -84,6 +92,10 @@ class DrakeToppraBaseline:
         started = time.perf_counter()
         toppra = Toppra(self.path, self.model.plant, np.asarray(gridpoints, dtype=float))
         toppra.AddJointTorqueLimit(-self.limits, self.limits, kind)
+        if np.isfinite(self.velocity_limits).any():
+            toppra.AddJointVelocityLimit(-self.velocity_limits, self.velocity_limits)
+        if np.isfinite(self.acceleration_limits).any():
+            toppra.AddJointAccelerationLimit(-self.acceleration_limits, self.acceleration_limits, kind)
         s_trajectory = toppra.SolvePathParameterization()
         solve_time = time.perf_counter() - started
         if s_trajectory is None:

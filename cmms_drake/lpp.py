@@ -9,6 +9,7 @@ that the same program serves a phase-plane point and a planning stage):
     sum_i B_i F_i - H sddot - c_v sdot^2 = c_g                        (11, object)
     F_I^- <= Lambda F <= F_I^+                                        (12, eq. 8)
     tau^- <= tau <= tau^+                                             (13)
+    |q' sddot + q'' sdot^2| <= a,  q'^2 sdot^2 <= v^2                  (joint limits)
 
 For a planning stage of length delta, an optional row bounds
 sdot^2 + 2 delta sddot (the next gridpoint's sdot^2), and the interpolation
@@ -21,6 +22,8 @@ from typing import NamedTuple
 
 import numpy as np
 from pydrake.solvers import ClpSolver, MathematicalProgram, SolutionResult
+
+from cmms_drake.kinematic_limits import kinematic_rows
 
 #: Torque bound used to tell torque infeasibility from internal-force infeasibility.
 _RELAXED_TORQUE = 1e9
@@ -91,8 +94,15 @@ class LppStatus(NamedTuple):
 class _PointBlock:
     """Variables and rows (11)-(13) of one path point inside the program."""
 
-    def __init__(self, prog, ux, shape, limits, internal_bounds, soft_contact, load_split, name):
+    def __init__(self, prog, ux, shape, limits, internal_bounds, soft_contact, load_split, name,
+                 kinematic_limits=None):
         self.shape = shape
+        self.kinematic_limits = kinematic_limits
+        self.kinematic = None
+        if kinematic_limits is not None and kinematic_limits.bounded:
+            rows = np.isfinite(kinematic_limits.velocity).sum() + np.isfinite(kinematic_limits.acceleration).sum()
+            self.kinematic = prog.AddLinearConstraint(np.zeros((rows, 2)), np.full(rows, -np.inf),
+                                                      np.full(rows, np.inf), ux)
         n, nF = shape.num_joints, shape.num_wrench
         self.tau = prog.NewContinuousVariables(n, f"tau{name}")
         self.F = prog.NewContinuousVariables(nF, f"F{name}")
@@ -134,6 +144,10 @@ class _PointBlock:
         A[n:, -2] = -(c.H + u_shift * c.c_v)
         A[n:, -1] = -c.c_v
         self.dynamics.evaluator().UpdateCoefficients(A, np.concatenate([c.g, c.c_g]))
+        if self.kinematic is not None:
+            rows = kinematic_rows(c, self.kinematic_limits)
+            self.kinematic.evaluator().UpdateCoefficients(
+                np.column_stack([rows.a0 + u_shift * rows.p0, rows.p0]), rows.lower, rows.upper)
         if self.internal is not None:
             block = np.zeros((nF, nF))
             for arm in range(shape.num_arms):
@@ -163,13 +177,15 @@ class LppProblem:
         load_split: None, or (alpha (K,), eps (K, 6)): adds F_i = alpha_i P + eps_i,
             the OLD model of eq. (29) as an LP (a cross-check of "fixed").
         interpolation: add the constraints of the next gridpoint (planning stages).
+        kinematic_limits: :class:`~cmms_drake.kinematic_limits.KinematicLimits` of the
+            joints (velocity and acceleration rows in (sddot, sdot^2)), or None.
         regularized: add slacks w_i >= |F_i - mean_j F_j| so that :meth:`least_internal_wrenches`
             can pick, among the wrenches of a given (sddot, sdot^2), those with the
             least internal wrench (the LP's vertex solutions may squeeze the object hard).
     """
 
     def __init__(self, torque_limits, slices, internal_bounds=None, soft_contact=False, load_split=None,
-                 interpolation=False, regularized=False):
+                 interpolation=False, regularized=False, kinematic_limits=None):
         self._limits = np.asarray(torque_limits, dtype=float).ravel()
         shape = LpShape(tuple(slices))
         prog = MathematicalProgram()
@@ -182,7 +198,7 @@ class LppProblem:
         self._blocks = []
         for name in ("", "_next")[:1 + bool(interpolation)]:
             self._blocks.append(_PointBlock(prog, ux, shape, self._limits, internal_bounds, soft_contact,
-                                            load_split, name))
+                                            load_split, name, kinematic_limits))
         self.interpolation = bool(interpolation)
         cost_variables = ux
         if regularized:
@@ -278,6 +294,9 @@ class LppProblem:
             block.torque_box.evaluator().set_bounds(-self._limits, self._limits)
         if status == SolutionResult.kSolutionFound:
             return "the joint torque limits admit no path acceleration"
+        if self._blocks[0].kinematic is not None:
+            return ("no path acceleration within the joint velocity and acceleration limits (or the "
+                    "force constraints) exists")
         if self._blocks[0].internal is not None:
             return ("the internal-force limits cannot hold the object: no end-effector wrenches "
                     "within them supply the required wrench P")

@@ -13,6 +13,7 @@ paper's arm is ``planar_3r_arm.sdf``. The paper's plane is Drake's x-z plane
 """
 
 from importlib import resources
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -32,8 +33,19 @@ ARM_JOINTS = ("joint1", "joint2", "joint3")
 
 
 def models_directory():
-    """The folder of the shipped models (holds ``package.xml``)."""
-    return str(resources.files("cmms_drake.models"))
+    """The folder of the shipped models (holds ``package.xml``).
+
+    Installed, it is the ``cmms_drake.models`` package; run from a source tree (whose
+    ``cmms_drake`` folder shadows the installed package) it is the tree's ``models/``.
+    """
+    try:
+        return str(resources.files("cmms_drake.models"))
+    except ModuleNotFoundError:
+        source = Path(__file__).resolve().parent.parent / "models"
+        if not (source / "package.xml").is_file():
+            raise CmmsError(f"cmms_drake's models are missing: neither the installed cmms_drake.models "
+                            f"nor {source} exists; reinstall the package") from None
+        return str(source)
 
 
 def add_package_path(parser):

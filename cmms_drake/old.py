@@ -179,7 +179,11 @@ def limit_curves(rows, alphas):
     f = np.where(positive, at_upper, at_lower)
     g = np.where(positive, at_lower, at_upper)
     if has_pole:
-        inside = (bias >= rows.lower[:, None]) & (bias <= rows.upper[:, None])
+        # Within the limits to the same relative tolerance as the candidates' g <= f test:
+        # rows with no u term (a joint velocity limit, |q'|^2 x <= v^2) sit exactly at their
+        # bound on the maximum-velocity curve.
+        slack = FEASIBILITY_TOLERANCE * np.maximum(1.0, np.abs(np.where(np.isfinite(rows.upper), rows.upper, 0.0)))
+        inside = (bias >= rows.lower[:, None] - slack[:, None]) & (bias <= rows.upper[:, None] + slack[:, None])
         f = np.where(pole, np.where(inside, np.inf, -np.inf), f)
         g = np.where(pole, np.where(inside, -np.inf, np.inf), g)
     return f, g

@@ -9,13 +9,13 @@ import time
 
 import numpy as np
 
-from cmms_drake import old
+from cmms_drake import old, simplex
 from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha
 from cmms_drake.system import as_system
 from cmms_drake.dynamics import check_speed
 from cmms_drake.errors import CmmsError, DiscretizationError, InfeasibleError, SwitchingError, check_count
 from cmms_drake.reachability import reachability
-from cmms_drake.stages import LppStage, SplitStage
+from cmms_drake.stages import LppStage, SimplexStage, SplitStage
 from cmms_drake.switching import switching_integration
 from cmms_drake.trajectories import Plan
 
@@ -58,8 +58,13 @@ def build_stages(problem, method, gridpoints, discretization="interpolation", al
         return [LppStage(stage if i < N else point, coefficients[i],
                          coefficients[i + 1] if interpolation and i < N else None, deltas[i], alpha)
                 for i in range(N + 1)]
+    if method == "old" and problem.system.num_arms > 2:
+        rows = [problem.simplex_rows(c) for c in coefficients]
+        if interpolation:
+            rows = [simplex.stacked(rows[i], simplex.sheared(rows[i + 1], deltas[i])) for i in range(N)] + rows[N:]
+        return [SimplexStage(rows[i], deltas[i]) for i in range(N + 1)]
     line, alpha_range = problem.share_line(method, alpha)
-    rows = [old.stage_rows(c, problem.internal_wrench, problem.torque_limits, line) for c in coefficients]
+    rows = [problem.split_rows(c, line) for c in coefficients]
     if interpolation:
         rows = [old.stacked(rows[i], old.sheared(rows[i + 1], deltas[i])) for i in range(N)] + rows[N:]
     return [SplitStage(rows[i], deltas[i], alpha_range) for i in range(N + 1)]
@@ -72,38 +77,45 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         scenario: a :class:`~cmms_drake.system.CooperativeSystem` or a paper
             :class:`~cmms_drake.scenario.Scenario`.
         method: "lpp" (exact, Sec. 3.3), "old" (optimal load distribution,
-            Sec. 4, two arms) or "fixed" (a given load split, needs ``alpha``).
+            Sec. 4; over the simplex of K shares for K > 2 arms) or "fixed" (a
+            given load split, needs ``alpha``).
         integrator: "reachability" (TOPP-RA, default) or "switching"
             (the paper's switching-point integration).
-        num_gridpoints: number of uniform gridpoints in s (>= 2).
-        options:
-            alpha: for "fixed": the load share of arm 1 in [0, 1] (two arms), or
-                K shares (each >= 0, summing to 1).
-            gridpoints: user-given gridpoints (strictly increasing, 0 to 1).
-            discretization: "interpolation" (default for reachability, as in
-                Drake's Toppra: the constraints hold at both ends of each
-                stage) or "collocation" (only at its start: faster per stage,
-                but the torques pass the limits by O(1/N) between gridpoints,
-                so ``torque_tolerance`` refines it more; the switching integrator
-                always works this way).
-            sdot_start, sdot_end: path speed at s = 0 and s = 1 (default 0: rest), 1/s.
-            path: an :class:`~cmms_drake.path.ObjectPath` (default: the scenario's line).
-            problem: a :class:`~cmms_drake.bounds.CmmsProblem` to reuse.
-            torque_tolerance: how far (relative, default 1e-2) the torques of
-                the planned motion may pass the limits between gridpoints, where
-                the stages do not constrain them. After planning, the least torque
-                ratio is checked in every stage (interpolation: its middle;
-                collocation: its end; switching: both ends); stages
-                beyond the tolerance are halved and the path is planned again, up
-                to ``max_refinements`` (default 4) times. None skips the check.
+        num_gridpoints: number of uniform gridpoints in s (>= 3 to start and end at rest).
+
+    Keyword Args:
+        alpha: for "fixed": the load share of arm 1 in [0, 1] (two arms), or
+            K shares (each >= 0, summing to 1).
+        gridpoints: user-given gridpoints (strictly increasing, 0 to 1).
+        discretization: "interpolation" (default for reachability, as in
+            Drake's Toppra: the constraints hold at both ends of each
+            stage) or "collocation" (only at its start: faster per stage,
+            but the torques pass the limits by O(1/N) between gridpoints,
+            so ``torque_tolerance`` refines it more; the switching integrator
+            always works this way).
+        sdot_start: path speed at s = 0 (default 0: rest), 1/s.
+        sdot_end: path speed at s = 1 (default 0: rest), 1/s.
+        path: a :class:`~cmms_drake.pose_path.PosePath` or planar
+            :class:`~cmms_drake.path.ObjectPath` (default: the system's path).
+        problem: a :class:`~cmms_drake.bounds.CmmsProblem` to reuse (its system
+            must be ``scenario``'s).
+        torque_tolerance: how far (relative, default 1e-2) the torques, joint
+            speeds and joint accelerations of the planned motion may pass their
+            limits between gridpoints, where the stages do not constrain them.
+            After planning, the least ratios are checked in every stage
+            (interpolation: its middle; collocation: its end; switching: both
+            ends); stages beyond the tolerance are halved and the path is
+            planned again. None skips the check.
+        max_refinements: how many times at most (default 4) the stages are halved.
 
     Returns:
-        :class:`~cmms_drake.trajectories.Plan` (its ``refinements`` and
-        ``torque_ratio`` say what the check did and found).
+        :class:`~cmms_drake.trajectories.Plan` (its ``refinements``,
+        ``torque_ratio``, ``velocity_ratio`` and ``acceleration_ratio`` say what
+        the check did and found).
 
     Raises:
         InfeasibleError: the path cannot be traversed within the limits.
-        DiscretizationError: the torques still pass the limits by more than
+        DiscretizationError: the motion still passes a limit by more than
             ``torque_tolerance`` after ``max_refinements`` refinements.
         SwitchingError: the switching integrator cannot join its curves (where
             reachability finds the problem infeasible, InfeasibleError instead).
@@ -139,7 +151,6 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
                                   "max_refinements must be a whole number >= 0")
     started = time.perf_counter()
     problem = options.get("problem") or CmmsProblem(scenario, options.get("path"))
-    check_enforceable_limits(problem)
     for refinement in range(max_refinements + 1):
         try:
             profile, switching_points, steps = _profile(
@@ -152,8 +163,9 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         result = Plan(problem, method, integrator, profile, switching_points, steps, 0.0, alpha)
         if tolerance is None:
             break
-        excess = _Excess(*result.torque_ratios(_CHECKED[integrator, discretization]))
-        result.refinements, result.torque_ratio = refinement, excess.ratio
+        excess = _Excess(*result.limit_ratios(_CHECKED[integrator, discretization]), problem.limits.names)
+        result.refinements = refinement
+        result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = excess.kind_ratios
         over = excess.stages_over(tolerance)
         if not over.size:
             break
@@ -167,19 +179,6 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
 def _reported_alpha(shares):
     """A split as the planner passes it on: arm 1's share for two arms, else the K shares."""
     return shares[0] if len(shares) == 2 else shares
-
-
-def check_enforceable_limits(problem):
-    """Refuse joint velocity and acceleration limits, which the planner does not enforce yet."""
-    for kind in ("velocity", "acceleration"):
-        limits = getattr(problem.limits, kind)
-        bounded = np.flatnonzero(np.isfinite(limits))
-        if bounded.size:
-            name = problem.limits.names[bounded[0]]
-            raise CmmsError(
-                f"{name} has a joint {kind} limit of {limits[bounded[0]]:.6g} (from its model or the "
-                f"arm's {kind}_limits), which plan() cannot enforce yet (torque limits only): give the "
-                f"arms {kind}_limits=None to plan without them")
 
 
 def _raise_if_infeasible(problem, method, gridpoints, alpha, x_start, x_end):
@@ -200,11 +199,16 @@ def _check_tolerance(tolerance):
 
 
 class _Excess:
-    """The least torque ratios at the checked samples of a plan (see :meth:`Plan.torque_ratios`)."""
+    """The least limit ratios at the checked samples of a plan (see :meth:`Plan.limit_ratios`)."""
 
-    def __init__(self, s, ratios, joints, stages):
-        self.s, self.ratios, self.joints, self.stages = s, ratios, joints, stages
-        self.ratio = float(ratios.max())
+    KINDS = ("torque", "velocity", "acceleration")
+
+    def __init__(self, s, ratios, joints, stages, names):
+        self.s, self.stages, self.names = s, stages, names
+        self.kinds = np.argmax(ratios, axis=1)
+        rows = np.arange(s.size)
+        self.ratios, self.joints = ratios[rows, self.kinds], joints[rows, self.kinds]
+        self.kind_ratios = tuple(float(r) for r in ratios.max(axis=0))
 
     def stages_over(self, tolerance):
         """The stages (sorted, unique) with a sample past 1 + ``tolerance``."""
@@ -212,13 +216,14 @@ class _Excess:
 
     def error(self, tolerance, refinements):
         k = int(np.argmax(self.ratios))
-        arm, joint = divmod(int(self.joints[k]), 3)
-        needs = (f"needs {self.ratios[k]:.6g} times the torque limit of arm {arm + 1} joint {joint + 1}"
+        kind, name = self.KINDS[self.kinds[k]], self.names[self.joints[k]]
+        needs = (f"needs {self.ratios[k]:.6g} times the {kind} limit of {name}"
                  if np.isfinite(self.ratios[k]) else "needs wrenches beyond the internal-force limits")
         return DiscretizationError(
             f"after {refinements} refinement(s) the planned motion still {needs} at s = {self.s[k]:.6g}, "
             f"between gridpoints (torque_tolerance {tolerance:g}): use more gridpoints, the interpolation "
-            "discretization, or a larger max_refinements or torque_tolerance", float(self.s[k]), self.ratios[k])
+            "discretization, or a larger max_refinements or torque_tolerance", float(self.s[k]),
+            float(self.ratios[k]))
 
 
 def _halved(gridpoints, stages):

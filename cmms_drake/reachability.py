@@ -20,7 +20,8 @@ class Profile(NamedTuple):
         gridpoints: s_i, shape (N + 1,).
         x: sdot^2 at each gridpoint, shape (N + 1,), 1/s^2.
         u: sddot of each stage (constant over [s_i, s_{i+1}]), shape (N,), 1/s^2.
-        alpha: load share of arm 1 per stage, shape (N,), or None (LPP).
+        alpha: load share of arm 1 per stage, shape (N,) (OLD over K > 2 arms: the
+            shares, (N, K)), or None (LPP).
         controllable: K_i of the backward pass, shape (N + 1, 2) (None if not computed).
     """
 
@@ -64,7 +65,7 @@ def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
             f"controllable set [{K[0, 0]:.6g}, {K[0, 1]:.6g}]: the end cannot be reached from it",
             float(gridpoints[0]), float(np.sqrt(max(x_start, 0.0))))
     N = len(gridpoints) - 1
-    x, u, alpha = np.empty(N + 1), np.empty(N), np.empty(N)
+    x, u, alpha = np.empty(N + 1), np.empty(N), []
     x[0] = np.clip(x_start, *K[0])
     for i in range(N):
         step = stages[i].u_bounds(x[i], K[i + 1], sides=(+1,))
@@ -74,7 +75,20 @@ def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
         delta = gridpoints[i + 1] - gridpoints[i]
         x[i + 1] = np.clip(x[i] + 2.0 * delta * step.u_max, *K[i + 1])
         u[i] = (x[i + 1] - x[i]) / (2.0 * delta)
-        clipped = abs(u[i] - step.u_max) > 1e-9 * max(1.0, abs(step.u_max))
-        share = stages[i].split_at(x[i], u[i]) if clipped else step.alpha_max
-        alpha[i] = np.nan if share is None else share
-    return Profile(gridpoints, x, u, None if np.isnan(alpha).all() else alpha, K)
+        # Where the next controllable set, not a limit, caps sddot, a split method's optimum is
+        # flat over the alphas that reach the cap; split_at takes the one nearest the limit's.
+        cap = (K[i + 1, 1] - x[i]) / (2.0 * delta)
+        clipped = abs(u[i] - step.u_max) > 1e-9 * max(1.0, abs(step.u_max)) \
+            or abs(step.u_max - cap) <= 1e-9 * max(1.0, abs(cap))
+        alpha.append(stages[i].split_at(x[i], u[i]) if clipped else step.alpha_max)
+    return Profile(gridpoints, x, u, stage_splits(alpha), K)
+
+
+def stage_splits(values):
+    """The load split of each stage as an array, (N,) (two arms: alpha) or (N, K) (the
+    shares), NaN where none was found; None if no stage has one (LPP)."""
+    if all(value is None for value in values):
+        return None
+    width = next(np.size(value) for value in values if value is not None)
+    splits = np.array([np.full(width, np.nan) if value is None else np.ravel(value) for value in values])
+    return splits[:, 0] if width == 1 else splits

@@ -55,6 +55,9 @@ class Scenario:
         internal_forces: the specified internal wrench eps_1 of OLD (eq. 29),
             in the paper's plane as (f_x N, f_y N, m_z Nm); eps_2 = -eps_1.
         contact: "rigid" (B_i = I) or "soft" (point contact, eq. 3).
+        velocity_limits, acceleration_limits: None (the paper's: unbounded) or
+            ((v_11, v_12, v_13), (v_21, ...)): joint speed limits in rad/s and joint
+            acceleration limits in rad/s^2, symmetric.
     """
 
     case: str = "5.1"
@@ -70,6 +73,8 @@ class Scenario:
     internal_force_limits: tuple = None
     internal_forces: tuple = (0.0, 0.0, 0.0)
     contact: str = "rigid"
+    velocity_limits: tuple = None
+    acceleration_limits: tuple = None
 
     def __post_init__(self):
         _validate(self)
@@ -96,7 +101,9 @@ def _system(scenario):
             base_pose=plane_to_world(scenario.base_positions[k]),
             grasp=plane_to_world(offset, scenario.tip_angles[k]).inverse(),
             planar_elbow_sign=int(scenario.elbow_signs[k]), effort_limits=tuple(scenario.torque_limits[k]),
-            velocity_limits=None, acceleration_limits=None)
+            velocity_limits=None if scenario.velocity_limits is None else tuple(scenario.velocity_limits[k]),
+            acceleration_limits=(None if scenario.acceleration_limits is None
+                                 else tuple(scenario.acceleration_limits[k])))
         for k, offset in enumerate(((-half, 0.0), (half, 0.0))))
     d, t = scenario.grasp_separation, scenario.object_thickness
     inertia = SpatialInertia.SolidBoxWithMass(scenario.object_mass, d, t, t)
@@ -207,6 +214,12 @@ def _validate(scenario):
         if np.any(limits < 0):
             raise CmmsError(
                 f"internal_force_limits (normal_N, moment_Nm) must be non-negative, got {tuple(limits)}")
+    for name in ("velocity_limits", "acceleration_limits"):
+        if getattr(scenario, name) is not None:
+            limits = _finite_array(name, getattr(scenario, name), (2, 3))
+            for arm, joint in np.argwhere(limits <= 0):
+                raise CmmsError(f"{name} of arm {arm + 1} joint {joint + 1} is {limits[arm, joint]}; "
+                                "limits must be positive (None: unbounded)")
     if scenario.contact not in CONTACT_TYPES:
         raise CmmsError(f"scenario contact must be one of {CONTACT_TYPES}, got {scenario.contact!r}")
     if np.allclose(scenario.path_start, scenario.path_end):

@@ -24,7 +24,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 from pydrake.solvers import SolutionResult
 
-from cmms_drake import old
+from cmms_drake import old, simplex
 
 #: sdot^2 above this (1/s^2) is treated as unbounded by the MVC search.
 MAX_X = 1e8
@@ -61,15 +61,26 @@ class SplitStage:
         self.rows, self.delta, self.alpha_range = rows, float(delta), tuple(alpha_range)
         self._mvc = None
 
-    def _solve(self, rows):
-        return old.optimal_load_distribution(rows, self.alpha_range)
+    def _solve(self, rows, low=-np.inf, high=np.inf):
+        """The extremes of the rows' variable within [low, high] over the load splits, or None."""
+        bounded = old.bounded(rows, low, high) if np.isfinite([low, high]).any() else rows
+        return old.optimal_load_distribution(bounded, self.alpha_range)
+
+    def _at_speed(self, x):
+        return old.at_speed(self.rows, x)
+
+    def _on_line(self, k):
+        return old.on_line(self.rows, self.delta, k)
+
+    def _split_near(self, x, u, side):
+        """The admissible split for sddot u at sdot^2 x nearest ``side``, or ``side``."""
+        interval = old.alpha_interval(self._at_speed(x), u, self.alpha_range)
+        return side if interval is None else float(np.clip(side, *interval))
 
     def u_bounds(self, x, next_range=None, sides=(-1, +1)):
         """Exact OLD at sdot^2 = x with the extra row u in the interval reaching ``next_range``
         (both sides come from one search; ``sides`` is accepted for the planners' sake)."""
-        low, high = _next_u_interval(x, self.delta, next_range)
-        rows = old.at_speed(self.rows, x)
-        result = self._solve(old.bounded(rows, low, high) if np.isfinite([low, high]).any() else rows)
+        result = self._solve(self._at_speed(x), *_next_u_interval(x, self.delta, next_range))
         return None if result is None else StageStep(*result)
 
     def feasible(self, x, next_range=None):
@@ -87,7 +98,7 @@ class SplitStage:
         """
         faces = []
         for k in sorted(set(next_range)):
-            result = self._solve(old.bounded(old.on_line(self.rows, self.delta, k), 0.0, np.inf))
+            result = self._solve(self._on_line(k), 0.0, np.inf)
             if result is not None:
                 faces.append((result.sddot_min, result.sddot_max))
         if faces:
@@ -109,10 +120,9 @@ class SplitStage:
         bound on u's side (that alpha itself if u is numerically outside)."""
         step = self.u_bounds(x)
         if step is None:
-            return np.nan
+            return None
         side = step.alpha_max if u >= 0.5 * (step.u_min + step.u_max) else step.alpha_min
-        interval = old.alpha_interval(old.at_speed(self.rows, x), u, self.alpha_range)
-        return side if interval is None else float(np.clip(side, *interval))
+        return self._split_near(x, u, side)
 
     def max_x(self):
         """The MVC: the largest admissible sdot^2 (bisection on the exact test), None if empty."""
@@ -149,6 +159,33 @@ class SplitStage:
             if abs(outside - inside) <= 1e-12 * max(1.0, abs(inside)):
                 break
         return inside
+
+
+class SimplexStage(SplitStage):
+    """A stage of OLD over the simplex of K load shares (paper Sec. 4's remark for n arms):
+    :mod:`cmms_drake.simplex` answers each question exactly; the splits are (K,) shares.
+
+    Args:
+        rows: each arm's :class:`~cmms_drake.old.StageRows` in (alpha_i, u, x), (K,).
+        delta: s_{i+1} - s_i (0 at the last gridpoint).
+    """
+
+    def __init__(self, rows, delta):
+        super().__init__(tuple(rows), delta, (0.0, 1.0))
+
+    def _solve(self, rows, low=-np.inf, high=np.inf):
+        result = simplex.simplex_load_distribution(rows, (low, high))
+        return None if result is None else old.LoadSplitBounds(*result)
+
+    def _at_speed(self, x):
+        return simplex.at_speed(self.rows, x)
+
+    def _on_line(self, k):
+        return simplex.on_line(self.rows, self.delta, k)
+
+    def _split_near(self, x, u, side):
+        shares = simplex.simplex_alphas(self._at_speed(x), u, target=side)
+        return side if shares is None else shares
 
 
 class LppStage:

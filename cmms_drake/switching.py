@@ -10,10 +10,12 @@ point of the MVC); integration restarts from it. The profile is the lowest of
 the curves at each gridpoint. The acceleration bounds come from the same
 stages as reachability (LPP or OLD), queried without a next-stage constraint.
 
-This suits MVCs where the admissible sddot pinches to a point, as torque and
-force limits make them. A profile here never slides along the MVC (as along a
-pure velocity limit), and it assumes the admissible speeds at each s fill
-[0, MVC]. Where its curves cannot be joined into an admissible profile it
+Where a curve cannot step on below the MVC, it slides along it if the step onto
+the MVC's next gridpoint has an admissible sddot at both ends: the segments of
+the MVC that joint velocity limits make (the admissible sddot there is a whole
+interval). Where torque and force limits make the MVC, the admissible sddot
+pinches to a point on it and the curves switch there instead. The method
+assumes the admissible speeds at each s fill [0, MVC]. Where its curves cannot be joined into an admissible profile it
 raises :class:`~cmms_drake.errors.SwitchingError`; reachability handles such
 problems.
 """
@@ -21,7 +23,7 @@ problems.
 import numpy as np
 
 from cmms_drake.errors import InfeasibleError, SwitchingError
-from cmms_drake.reachability import Profile
+from cmms_drake.reachability import Profile, stage_splits
 
 #: Junction sddot may leave the admissible range by this fraction of its width (Heun's error).
 _JUNCTION_SLACK = 1e-2
@@ -47,6 +49,21 @@ class _Integrator:
         if step is None:
             return None
         return step.u_max if side > 0 else step.u_min
+
+    def admits(self, i, x, u):
+        """Whether sddot ``u`` is admissible at gridpoint i and sdot^2 = x (strictly)."""
+        step = self.stages[i].u_bounds(max(x, 0.0))
+        return step is not None and step.u_min <= u <= step.u_max
+
+    def slide(self, i, x, direction):
+        """The MVC's sdot^2 at gridpoint i + direction if the step from (i, x) onto it is
+        admissible at both ends (a velocity-limit segment of the MVC), else None."""
+        j = i + direction
+        target = self.mvc(j)
+        if not np.isfinite(target):
+            return None
+        u = (target - x) / (2.0 * (self.s[j] - self.s[i]))
+        return target if self.admits(i, x, u) and self.admits(j, target, u) else None
 
     def curve(self, start, x0, direction, stop):
         """Integrate from gridpoint ``start`` at x0 in ``direction`` (+1 forward at max
@@ -82,9 +99,13 @@ class _Stepper:
         u2 = None if predicted is None or predicted < 0.0 else integrator.bound(self.i + d, predicted, side)
         integrator.steps += u1 is not None
         if u2 is None or self.x + h * (u1 + u2) < 0.0:
-            self.on_mvc = True
-            return False
-        self.i, self.x = self.i + d, self.x + h * (u1 + u2)
+            slide = integrator.slide(self.i, self.x, d)
+            if slide is None:
+                self.on_mvc = True
+                return False
+            self.i, self.x = self.i + d, slide
+        else:
+            self.i, self.x = self.i + d, self.x + h * (u1 + u2)
         self.points[self.i] = self.x
         return True
 
@@ -216,6 +237,5 @@ def switching_integration(stages, gridpoints, x_start=0.0, x_end=0.0):
 
 
 def _alphas(stages, x, u):
-    """alpha per stage (N,) at (x_i, u_i) for split stages, else None."""
-    alphas = [stage.split_at(max(xi, 0.0), ui) for stage, xi, ui in zip(stages, x, u)]
-    return None if alphas[0] is None else np.array(alphas, dtype=float)
+    """The split per stage at (x_i, u_i) for split stages (see :func:`stage_splits`), else None."""
+    return stage_splits([stage.split_at(max(xi, 0.0), ui) for stage, xi, ui in zip(stages, x, u)])

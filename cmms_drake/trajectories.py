@@ -14,6 +14,7 @@ from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
 from cmms_drake.errors import CmmsError
+from cmms_drake.kinematic_limits import kinematic_ratios
 
 SAMPLES_PER_STAGE = 10
 
@@ -48,6 +49,8 @@ class Plan:
             the limits between gridpoints (see ``torque_tolerance`` of :func:`~cmms_drake.planning.plan`).
         torque_ratio: the largest least |tau| / limit at the samples it checked
             (None if unchecked).
+        velocity_ratio, acceleration_ratio: the largest |qdot| / v and |qddot| / a there
+            (0 without such limits; None if unchecked).
         times: t_i at the gridpoints, shape (N + 1,), s.
         profile: the integrator's :class:`~cmms_drake.reachability.Profile`
             (sdot^2 per gridpoint, and reachability's controllable sets).
@@ -70,6 +73,8 @@ class Plan:
         self.fixed_alpha = fixed_alpha
         if method == "lpp":
             self.load_shares = None
+        elif profile.alpha is not None and np.ndim(profile.alpha) == 2:  # OLD over the simplex
+            self.load_shares = np.asarray(profile.alpha, dtype=float)
         else:
             line, _ = problem.share_line(method, fixed_alpha)
             self.load_shares = line.at(profile.alpha if profile.alpha is not None else np.zeros(profile.u.size))
@@ -80,7 +85,8 @@ class Plan:
         self.times = stage_times(profile.gridpoints, profile.x)
         self.traversal_time = float(self.times[-1])
         self.profile = profile
-        self.refinements, self.torque_ratio = 0, None
+        self.refinements = 0
+        self.torque_ratio = self.velocity_ratio = self.acceleration_ratio = None
 
     def __repr__(self):
         return (f"Plan(system={self.system.name!r}, method={self.method!r}, integrator={self.integrator!r}, "
@@ -121,24 +127,28 @@ class Plan:
         s[end], sdot[end] = self.gridpoints[stage[end] + 1], self.sdot[stage[end] + 1]
         return self.times[stage] + local, s, sdot, u, stage
 
-    def torque_ratios(self, fractions):
-        """The least max_j |tau_j| / limit_j at ``fractions`` (K,) of every stage's duration.
+    def limit_ratios(self, fractions):
+        """The least ratios to each kind of limit at ``fractions`` (F,) of every stage's duration.
 
-        Split methods: the torques of the stage's alpha; LPP: the least over the
-        wrenches (:class:`~cmms_drake.lpp.TorqueRatioProgram`), inf where none exist.
+        Kinds (columns): torque (max_j |tau_j| / limit_j; split methods: the torques of the
+        stage's alpha; LPP: the least over the wrenches by
+        :class:`~cmms_drake.lpp.TorqueRatioProgram`, inf where none exist), joint velocity
+        (|q_j' sdot| / v_j) and joint acceleration (|q_j' sddot + q_j'' sdot^2| / a_j); 0 where
+        a joint is unbounded.
 
         Returns:
-            s (N F,), ratios (N F,), worst joint at each (N F,: its index in the stacked
-            joint vector), stage of each (N F,) for F = len(fractions).
+            s (M,), ratios (M, 3), the worst joint of each (M, 3: its index in the stacked
+            joint vector), the stage of each sample (M,); M = N F.
         """
         fractions = np.asarray(fractions, dtype=float)
         stage = np.repeat(np.arange(self.sddot.size), fractions.size)
         _, s, sdot, u, stage = self._stage_samples(stage, np.tile(fractions, self.sddot.size))
         limits = self.problem.torque_limits
         program = self.problem.torque_ratio_program() if self.load_shares is None else None
-        ratios, joints = np.full(s.size, np.inf), np.zeros(s.size, dtype=int)
+        ratios, joints = np.zeros((s.size, 3)), np.zeros((s.size, 3), dtype=int)
+        ratios[:, 0] = np.inf
         points, index = np.unique(s, return_inverse=True)  # a stage's end is the next one's start
-        coefficients = self.problem.dynamics.evaluate_many(points)
+        coefficients = [c for c in self.problem.dynamics.evaluate_many(points)]
         for k, c in enumerate(coefficients[i] for i in index):
             if self.load_shares is not None:
                 torques = c.arm_torques(sdot[k], u[k], self.wrenches_at(c, sdot[k], u[k], stage[k]))
@@ -148,8 +158,14 @@ class Plan:
                     continue
                 torques = found[1]
             excess = np.abs(torques) / limits
-            joints[k] = np.argmax(excess)
-            ratios[k] = excess[joints[k]]
+            joints[k, 0] = np.argmax(excess)
+            ratios[k, 0] = excess[joints[k, 0]]
+        if self.problem.kinematic_limits.bounded:
+            dq = np.array([coefficients[i].dq for i in index])
+            ddq = np.array([coefficients[i].ddq for i in index])
+            for kind, excess in enumerate(kinematic_ratios(dq, ddq, sdot, u, self.problem.kinematic_limits), 1):
+                joints[:, kind] = np.argmax(excess, axis=1)
+                ratios[:, kind] = excess[np.arange(s.size), joints[:, kind]]
         return s, ratios, joints, stage
 
     @functools.cached_property

@@ -13,6 +13,7 @@ import numpy as np
 from pydrake.multibody.tree import MultibodyForces
 
 from cmms_drake.errors import check_count
+from cmms_drake.kinematic_limits import kinematic_ratios
 
 
 class PlanCheck(NamedTuple):
@@ -33,6 +34,10 @@ class PlanCheck(NamedTuple):
     worst_joint: tuple
     wrench_error: float
     worst_s: float = None
+    velocity_ratio: float = 0.0
+    acceleration_ratio: float = 0.0
+    worst_velocity_joint: tuple = None
+    worst_acceleration_joint: tuple = None
 
 
 def check_plan(plan, resolution=10):
@@ -47,12 +52,14 @@ def check_plan(plan, resolution=10):
     sddot = np.array([s_traj.EvalDerivative(t, 2)[0, 0] for t in times])
     limits = plan.problem.torque_limits
     forces = MultibodyForces(plant)
-    torques, errors, scale = [], [], 0.0
+    torques, errors, scale, dq, ddq = [], [], 0.0, [], []
     arm_v = np.concatenate([dynamics.model.arm_velocity_indices(i) for i in range(plan.system.num_arms)])
     start = dynamics.model.bar.floating_velocities_start_in_v()
     bar_v = np.arange(start, start + 6)
     for k, c in enumerate(dynamics.evaluate_many(s)):
         vdot = dynamics.set_motion(context, c, sdot[k], sddot[k])
+        dq.append(c.dq)
+        ddq.append(c.ddq)
         plant.CalcForceElementsContribution(context, forces)
         generalized = plant.CalcInverseDynamics(context, vdot, forces)
         F = plan.wrenches.value(times[k]).reshape(-1, 6)
@@ -63,6 +70,15 @@ def check_plan(plan, resolution=10):
     torques = np.array(torques)
     ratios = np.abs(torques) / limits
     sample, worst = np.unravel_index(np.argmax(ratios), ratios.shape)
-    arm = next(k for k, part in enumerate(dynamics.slices) if part.start <= worst < part.stop)
-    return PlanCheck(times, torques, float(ratios.max()), (arm + 1, int(worst - dynamics.slices[arm].start) + 1),
-                     float(max(errors) / scale), float(s[sample]))
+    velocity, acceleration = kinematic_ratios(np.array(dq), np.array(ddq), sdot, sddot,
+                                              plan.problem.kinematic_limits)
+    joint = lambda r: _arm_joint(dynamics.slices, int(np.argmax(r.max(axis=0))))
+    return PlanCheck(times, torques, float(ratios.max()), _arm_joint(dynamics.slices, worst),
+                     float(max(errors) / scale), float(s[sample]), float(velocity.max()),
+                     float(acceleration.max()), joint(velocity), joint(acceleration))
+
+
+def _arm_joint(slices, index):
+    """(arm, joint), counted from 1, of ``index`` in the stacked joint vector."""
+    arm = next(k for k, part in enumerate(slices) if part.start <= index < part.stop)
+    return arm + 1, index - slices[arm].start + 1

@@ -85,9 +85,29 @@ def test_three_arm_plans_hold_their_limits_by_inverse_dynamics(method, alpha):
         assert result.alpha is None  # arm 1's share alone says nothing for three arms
 
 
-def test_old_is_for_two_arms():
-    with pytest.raises(cmms_drake.CmmsError, match="two arms; this system has 3"):
-        plan(three_arms().system, "old", problem=three_arms())
+@pytest.mark.parametrize("integrator", ["reachability", "switching"])
+def test_old_over_the_simplex_lies_between_lpp_and_equal_sharing(integrator):
+    problem = three_arms()
+    old = plan(problem.system, "old", integrator, gridpoints=GRID, problem=problem)
+    lpp = plan(problem.system, "lpp", integrator, gridpoints=GRID, problem=problem)
+    equal = plan(problem.system, "fixed", integrator, gridpoints=GRID, problem=problem, alpha=(1 / 3,) * 3)
+    assert lpp.traversal_time <= old.traversal_time <= equal.traversal_time
+    # Each stage's shares are in the simplex, and the plan's torques keep the limits with them.
+    assert old.load_shares.shape == (100, 3)
+    np.testing.assert_allclose(old.load_shares.sum(axis=1), 1.0, atol=1e-9)
+    assert np.all(old.load_shares >= -1e-12)
+    assert check_plan(old, 10).torque_ratio <= 1.0 + 1e-2
+
+
+def test_old_bounds_over_the_simplex_contain_the_equal_split():
+    problem = three_arms()
+    for s, sdot in ((0.2, 1.0), (0.5, 2.5), (0.9, 0.5)):
+        best = problem.acceleration_bounds(s, sdot, "old")
+        equal = problem.acceleration_bounds(s, sdot, "fixed", alpha=(1 / 3,) * 3)
+        lpp = problem.acceleration_bounds(s, sdot, "lpp")
+        assert lpp.sddot_min <= best.sddot_min + 1e-9 <= equal.sddot_min + 2e-9
+        assert lpp.sddot_max >= best.sddot_max - 1e-9 >= equal.sddot_max - 2e-9
+        assert sum(best.alpha_max) == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize("alpha, message", [

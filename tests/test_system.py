@@ -60,12 +60,6 @@ def test_a_model_without_effort_limits_needs_an_override(tmp_path):
     assert np.isinf(limits.effort).all()
 
 
-def test_velocity_limits_are_refused_until_the_planner_enforces_them():
-    system = cmms_drake.three_planar_arms(velocity_limits=(3.0, 3.0, 3.0))
-    with pytest.raises(CmmsError, match="arm 1 joint 1 has a joint velocity limit of 3 .*velocity_limits=None"):
-        plan(system, "lpp", num_gridpoints=20)
-
-
 def test_an_unknown_end_effector_frame_names_the_arm():
     arm = dataclasses.replace(bar_system().arms[1], end_effector_frame="hand")
     with pytest.raises(CmmsError, match="arm 2 has no frame named 'hand'"):

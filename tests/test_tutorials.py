@@ -9,8 +9,9 @@ from nbclient import NotebookClient
 TUTORIALS = sorted((pathlib.Path(__file__).parent.parent / "tutorials").glob("*.ipynb"))
 
 
-def test_there_are_three_tutorials():
-    assert [p.name[:2] for p in TUTORIALS] == ["01", "02", "03"]
+def test_tutorials_are_numbered_in_order():
+    numbers = [int(p.name[:2]) for p in TUTORIALS]
+    assert numbers == list(range(1, len(numbers) + 1)) and len(numbers) >= 3
 
 
 @pytest.mark.parametrize("path", TUTORIALS, ids=lambda p: p.stem)

@@ -27,14 +27,11 @@ def ur5_plan(method, alpha=None):
     return plan(ur5().system, method, gridpoints=GRID, problem=ur5(), **options)
 
 
-def test_the_urdf_limits_are_read_and_velocity_limits_refused_until_enforced():
-    system = cmms_drake.ur5_pair()
-    problem = cmms_drake.CmmsProblem(system)
+def test_the_urdf_limits_are_read():
+    problem = cmms_drake.CmmsProblem(cmms_drake.ur5_pair())
     np.testing.assert_allclose(problem.torque_limits, [150, 150, 150, 28, 28, 28] * 2)
     np.testing.assert_allclose(problem.limits.velocity, [3.15, 3.15, 3.15, 3.2, 3.2, 3.2] * 2)
-    with pytest.raises(cmms_drake.CmmsError, match="arm A joint 1 has a joint velocity limit of 3.15.*"
-                                                   "velocity_limits=None"):
-        plan(system, "lpp", num_gridpoints=20, problem=problem)
+    assert np.isinf(ur5().limits.velocity).all()  # velocity_limits=None drops them
 
 
 def test_grasps_close_along_the_spatial_path():
