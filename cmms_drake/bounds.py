@@ -128,7 +128,8 @@ class CmmsProblem:
                                       f"sdot = {sdot:.6g} 1/s (LPP): {status.reason}", s, sdot)
             return AccelerationBounds(status.minimum.sddot, status.maximum.sddot, reported, reported)
         if self.system.contact != "rigid":
-            raise CmmsError(f"method {method!r} (the load split of eq. 29) needs rigid contact")
+            raise CmmsError(f"method {method!r} (the load split of eq. 29) needs rigid contact: point "
+                            "contacts (contact = 'soft') carry no moments to split; use method 'lpp'")
         if method == "old" and self.system.num_arms > 2:
             result = simplex.simplex_load_distribution(simplex.at_speed(self.simplex_rows(c), sdot ** 2))
             if result is None:

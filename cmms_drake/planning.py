@@ -141,8 +141,10 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
     alpha = None if alpha is None else _reported_alpha(check_alpha(alpha, system.num_arms))
     if method == "old" and alpha is not None:
         raise CmmsError("method 'old' chooses alpha itself; use method 'fixed' for a given alpha")
-    if system.contact != "rigid":
-        raise CmmsError("planning needs rigid contact (contact = 'rigid')")
+    if system.contact != "rigid" and method != "lpp":
+        raise CmmsError(f"method {method!r} splits the required wrench as F_i = alpha_i P + eps_i (eq. 29), "
+                        "moments included, which point contacts cannot carry (contact = 'soft'): plan "
+                        "soft contact with method 'lpp'")
     x_start = check_speed(options.get("sdot_start", 0.0)) ** 2
     x_end = check_speed(options.get("sdot_end", 0.0)) ** 2
     gridpoints = check_gridpoints(num_gridpoints, options.get("gridpoints"))

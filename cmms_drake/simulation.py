@@ -2,7 +2,7 @@
 
 ``build_simulation`` makes the diagram: a discrete ``MultibodyPlant`` (SAP)
 with all arms and the object as a free body held at every grasp by weld
-constraints (compliant: expect micrometres of drift, not exact closure), the
+constraints (ball constraints at the grasp points for soft contact) (compliant: expect micrometres of drift, not exact closure), the
 :class:`~cmms_drake.systems.CmmsPlanner`, joint PD on the planned state
 (``PidController``), the feedforward torques added, saturated at the torque
 limits, into the plant's actuation input, and a Meshcat visualizer.
@@ -103,7 +103,12 @@ def build_simulation(scenario, plan, time_step=DEFAULT_TIME_STEP, pd=True, kp=DE
     model = add_cmms_model(plant, system)
     for arm, tip in zip(system.arms, model.tips):
         X_LinkObject = tip.GetFixedPoseInBodyFrame() @ arm.grasp
-        plant.AddWeldConstraint(tip.body(), X_LinkObject, model.bar, RigidTransform())
+        if system.contact == "rigid":
+            plant.AddWeldConstraint(tip.body(), X_LinkObject, model.bar, RigidTransform())
+        else:  # a point contact holds the grasp point and lets the object turn about it
+            X_LinkTip = tip.GetFixedPoseInBodyFrame()
+            plant.AddBallConstraint(tip.body(), X_LinkTip.translation(), model.bar,
+                                    arm.grasp.inverse().translation())
     plant.Finalize()
     _exclude_collisions(plant, scene_graph)
     planner = builder.AddNamedSystem("planner", CmmsPlanner(scenario, plan=plan))

@@ -201,6 +201,8 @@ class Plan:
                 raise CmmsError(f"no wrenches within the force limits move the object as planned "
                                 f"at s = {coefficients.s:.6g}")
             F = found[2]
+        if self.system.contact != "rigid":
+            return F  # point contacts: forces at the grasps, held to B F = P by the LP itself
         return P / len(F) + (F - F.mean(axis=0))
 
     @property
