@@ -68,6 +68,9 @@ class CmmsProblem:
         self._programs = {}
         self.internal_wrench = self.system.internal_wrenches
         self.kinematic_limits = KinematicLimits(self.limits.velocity, self.limits.acceleration)
+        #: One lock for the problem's programs and its dynamics' context: a CmmsProblem may be
+        #: shared between threads, which then take turns.
+        self.lock = self.dynamics.lock
 
     @property
     def torque_limits(self):
@@ -113,6 +116,10 @@ class CmmsProblem:
 
     def acceleration_bounds(self, s, sdot, method="lpp", alpha=None, coefficients=None):
         """The :class:`AccelerationBounds` at (s, sdot); see :func:`acceleration_bounds`."""
+        with self.lock:
+            return self._acceleration_bounds(s, sdot, method, alpha, coefficients)
+
+    def _acceleration_bounds(self, s, sdot, method, alpha, coefficients):
         s = check_path_parameter(s)
         sdot = check_speed(sdot, s)
         if method not in METHODS:

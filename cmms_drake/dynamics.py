@@ -20,6 +20,7 @@ Jacobian, the moment part of F_i is zero and B_i = [[I, S_i], [0, I]] with S_i
 the cross-product matrix of r_i (grasp point from the centre of mass).
 """
 
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -125,6 +126,8 @@ class PathDynamics:
         self.model = build_plant(self.system)
         self.plant = self.model.plant
         self.context = self.plant.CreateDefaultContext()
+        #: Serializes the use of ``context`` (and of a CmmsProblem's programs) across threads.
+        self.lock = threading.RLock()
         self.slices = self.model.joint_slices()
         self.joint_path = SystemJointPath([self._arm_path(k) for k in range(self.system.num_arms)])
         self.joint_path.check_reachable()
@@ -160,6 +163,10 @@ class PathDynamics:
     def evaluate_many(self, s):
         """A list of :class:`DynamicsCoefficients`, one per value of ``s`` (m,), in [0, 1]."""
         s = np.array([check_path_parameter(value) for value in np.atleast_1d(s)])
+        with self.lock:
+            return self._evaluate_many(s)
+
+    def _evaluate_many(self, s):
         points = self.pose_path.evaluate_many(s)
         joints = self.joint_path.evaluate_many(s)
         V1, V2 = self._path_velocities(points, joints.dq, joints.ddq)

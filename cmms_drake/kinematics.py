@@ -78,7 +78,7 @@ def inverse_kinematics(geometry, elbow_sign, x, dx, ddx, s, arm):
     l1, l2, l3 = geometry.lengths
     phi = x[:, 2]
     wrist = x[:, :2] - l3 * np.column_stack([np.cos(phi), np.sin(phi)]) - geometry.base
-    c2 = (np.einsum("ij,ij->i", wrist, wrist) - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
+    c2 = elbow_cosine(geometry, x)
     out = ~(np.abs(c2) <= 1.0)
     if out.any():
         k = int(np.argmax(out))
@@ -122,6 +122,11 @@ class PlanarArmPath:
     plane: the grasp point ``offset`` in the object's frame and link 3's angle
     ``tip_angle`` relative to the object.
 
+    The angles are continuous in s: the closed form's atan2 branch is unwrapped against
+    a reference of ``REFERENCE_SAMPLES`` samples (the branch at s = 0 is atan2's). The
+    elbow branch is fixed, so a fold or full stretch of the arm (sin q2 = 0) anywhere on
+    the path, between the samples too, is an :class:`~cmms_drake.errors.UnreachableError`.
+
     Args:
         path: a :class:`~cmms_drake.pose_path.PlanarPosePath`.
         geometry: the arm's :class:`ArmGeometry`.
@@ -130,15 +135,72 @@ class PlanarArmPath:
         arm: the arm's name, for messages.
     """
 
+    REFERENCE_SAMPLES = 401
+
     def __init__(self, path, geometry, grasp, elbow_sign, arm):
         self.path, self.geometry, self.elbow_sign, self.arm = path, geometry, elbow_sign, arm
         self.offset, self.tip_angle = planar_grasp(grasp, arm)
+        self._s = np.linspace(0.0, 1.0, self.REFERENCE_SAMPLES)
+        self._check_singularities()
+        self._reference = np.unwrap(self._raw(self._s)[0], axis=0)
+
+    def _task(self, s):
+        return grasp_task(self.path.planar.evaluate_many(s), self.offset, self.tip_angle)
+
+    def _raw(self, s):
+        return inverse_kinematics(self.geometry, self.elbow_sign, *self._task(s), s=s, arm=self.arm)
 
     def evaluate_many(self, s):
         """(q, q', q''), each shape (m, 3), at the path parameters ``s`` (m,)."""
-        point = self.path.planar.evaluate_many(s)
-        return inverse_kinematics(self.geometry, self.elbow_sign, *grasp_task(point, self.offset, self.tip_angle),
-                                  s=s, arm=self.arm)
+        s = np.asarray(s, dtype=float)
+        q, dq, ddq = self._raw(s)
+        reference = np.column_stack([np.interp(s, self._s, self._reference[:, j]) for j in range(3)])
+        return q + 2.0 * np.pi * np.round((reference - q) / (2.0 * np.pi)), dq, ddq
+
+    def _stretch(self, s):
+        """sin^2 q2 at ``s`` (m,): 0 where the arm folds or stretches, < 0 out of reach."""
+        x = self._task(np.atleast_1d(s))[0]
+        return 1.0 - elbow_cosine(self.geometry, x) ** 2
+
+    def _check_singularities(self):
+        """The least sin^2 q2 near every local minimum of the samples, by golden-section search."""
+        margin = self._stretch(self._s)
+        minima = np.flatnonzero((margin[1:-1] <= margin[:-2]) & (margin[1:-1] <= margin[2:])) + 1
+        for k in np.concatenate([[0, len(margin) - 1], minima]):
+            low, high = self._s[max(k - 1, 0)], self._s[min(k + 1, len(margin) - 1)]
+            s, value = _golden_minimum(lambda v: float(self._stretch(v)[0]), low, high)
+            if value < SINGULAR_SIN_Q2 ** 2:
+                why = "leaves its reach" if value < 0 else "folds or stretches (sin q2 = 0)"
+                raise UnreachableError(
+                    f"{self.arm} {why} at s = {s:.6g}, between the path's samples (sin^2 q2 = {value:.3g}; "
+                    f"its elbow branch is fixed by planar_elbow_sign)")
+
+
+def elbow_cosine(geometry, x):
+    """cos q2 of a planar 3R arm whose tip task is ``x`` (m, 3); |cos q2| > 1 out of reach."""
+    l1, l2, l3 = geometry.lengths
+    phi = x[:, 2]
+    wrist = x[:, :2] - l3 * np.column_stack([np.cos(phi), np.sin(phi)]) - geometry.base
+    return (np.einsum("ij,ij->i", wrist, wrist) - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
+
+
+def _golden_minimum(f, low, high, tolerance=1e-10):
+    """(x, f(x)) at the least value of ``f`` on [low, high] found by golden-section search
+    (exact for one local minimum there; the ends count too)."""
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    a, b = low, high
+    c, d = b - ratio * (b - a), a + ratio * (b - a)
+    fc, fd = f(c), f(d)
+    while b - a > tolerance:
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - ratio * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + ratio * (b - a)
+            fd = f(d)
+    return min(((x, f(x)) for x in (low, high, 0.5 * (a + b))), key=lambda item: item[1])
 
 
 def planar_grasp(grasp, arm):

@@ -152,7 +152,17 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
     max_refinements = check_count(options.get("max_refinements", 4), 0,
                                   "max_refinements must be a whole number >= 0")
     started = time.perf_counter()
-    problem = options.get("problem") or CmmsProblem(scenario, options.get("path"))
+    problem = _problem(scenario, system, options)
+    with problem.lock:
+        result = _plan(problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end,
+                       tolerance, max_refinements)
+    result.compute_time = time.perf_counter() - started
+    return result
+
+
+def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end, tolerance,
+          max_refinements):
+    """plan()'s loop: plan, check between gridpoints, halve the stages past the tolerance."""
     for refinement in range(max_refinements + 1):
         try:
             profile, switching_points, steps = _profile(
@@ -174,8 +184,21 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         if refinement == max_refinements:
             raise excess.error(tolerance, max_refinements)
         gridpoints = _halved(gridpoints, over)
-    result.compute_time = time.perf_counter() - started
     return result
+
+
+def _problem(scenario, system, options):
+    """The given ``problem`` (for ``scenario``'s system, without ``path``), or a new one."""
+    problem = options.get("problem")
+    if problem is None:
+        return CmmsProblem(scenario, options.get("path"))
+    if not isinstance(problem, CmmsProblem):
+        raise CmmsError(f"problem must be a cmms_drake.CmmsProblem, got {type(problem).__name__}")
+    if problem.system is not system and problem.scenario != scenario:
+        raise CmmsError("problem= was prepared for another system than the one given to plan()")
+    if options.get("path") is not None:
+        raise CmmsError("give either path= or problem= (a problem holds its own path), not both")
+    return problem
 
 
 def _reported_alpha(shares):

@@ -140,7 +140,10 @@ class Plan:
             s (M,), ratios (M, 3), the worst joint of each (M, 3: its index in the stacked
             joint vector), the stage of each sample (M,); M = N F.
         """
-        fractions = np.asarray(fractions, dtype=float)
+        with self.problem.lock:
+            return self._limit_ratios(np.asarray(fractions, dtype=float))
+
+    def _limit_ratios(self, fractions):
         stage = np.repeat(np.arange(self.sddot.size), fractions.size)
         _, s, sdot, u, stage = self._stage_samples(stage, np.tile(fractions, self.sddot.size))
         limits = self.problem.torque_limits
@@ -170,6 +173,10 @@ class Plan:
 
     @functools.cached_property
     def _sampled_dynamics(self):
+        with self.problem.lock:
+            return self._sample_dynamics()
+
+    def _sample_dynamics(self):
         times, s, sdot, u, stage = self._samples
         coefficients = self.problem.dynamics.evaluate_many(s)
         wrenches = np.array([self.wrenches_at(c, sd, uu, k) for c, sd, uu, k in
@@ -194,6 +201,10 @@ class Plan:
         P = coefficients.required_wrench(sdot, sddot)
         if self.load_shares is not None:
             return np.outer(self.load_shares[stage], P) + self.problem.internal_wrench
+        with self.problem.lock:
+            return self._lpp_wrenches(coefficients, sdot, sddot, P)
+
+    def _lpp_wrenches(self, coefficients, sdot, sddot, P):
         F = self.problem.lpp(regularized=True).least_internal_wrenches(coefficients, sdot ** 2, sddot)
         if F is None:
             found = self.problem.torque_ratio_program().ratio(coefficients, sdot ** 2, sddot)

@@ -44,7 +44,7 @@ def check_plan(plan, resolution=10):
     """Recompute the plan's torques by inverse dynamics at ``resolution`` samples a stage."""
     resolution = check_count(resolution, 1, "resolution must be a whole number of samples a stage >= 1")
     dynamics = plan.problem.dynamics
-    plant, context = dynamics.plant, dynamics.context
+    plant = dynamics.plant
     times = np.linspace(0.0, plan.traversal_time, resolution * (plan.gridpoints.size - 1) + 1)
     s_traj = plan.s_trajectory
     s = plan.path_parameter(times)
@@ -56,13 +56,17 @@ def check_plan(plan, resolution=10):
     arm_v = np.concatenate([dynamics.model.arm_velocity_indices(i) for i in range(plan.system.num_arms)])
     start = dynamics.model.bar.floating_velocities_start_in_v()
     bar_v = np.arange(start, start + 6)
-    for k, c in enumerate(dynamics.evaluate_many(s)):
+    with dynamics.lock:
+        coefficients = dynamics.evaluate_many(s)
+        wrenches = [plan.wrenches.value(t).reshape(-1, 6) for t in times]
+    context = plant.CreateDefaultContext()  # this check's own: threads may share the plan
+    for k, c in enumerate(coefficients):
         vdot = dynamics.set_motion(context, c, sdot[k], sddot[k])
         dq.append(c.dq)
         ddq.append(c.ddq)
         plant.CalcForceElementsContribution(context, forces)
         generalized = plant.CalcInverseDynamics(context, vdot, forces)
-        F = plan.wrenches.value(times[k]).reshape(-1, 6)
+        F = wrenches[k]
         torques.append(generalized[arm_v] + c.jacobian_transpose(F))
         P = generalized[bar_v]
         errors.append(np.abs(np.einsum("kij,kj->i", c.B, F) - P).max())

@@ -1,0 +1,96 @@
+"""The planner's promise: continuous joint paths, singularities found between samples, threads,
+and bad input as the package's error."""
+
+import threading
+
+import numpy as np
+import pytest
+
+import cmms_drake
+from cmms_drake import CmmsError, UnreachableError
+from cmms_drake.planning import plan
+from cmms_drake.verification import check_plan
+
+#: A path on the far side of arm 1's base, where its wrist's atan2 angle passes +-pi.
+BRANCH_CUT = dict(path_start=(-0.2, 0.3), path_end=(-0.2, -0.3))
+
+
+def steps_explained(result, count=4000):
+    """The largest joint step between dense samples over what the planned velocities explain."""
+    times = np.linspace(0.0, result.traversal_time, count)
+    q = np.array([result.positions.value(t).ravel() for t in times])
+    v = np.array([result.velocities.value(t).ravel() for t in times])
+    return np.abs(np.diff(q, axis=0)).max() / (np.abs(v).max() * (times[1] - times[0]))
+
+
+@pytest.mark.parametrize("method", ["lpp", "old"])
+def test_joint_paths_across_the_branch_cut_are_continuous(method):
+    scenario = cmms_drake.paper_scenario("5.1", **BRANCH_CUT)
+    q = cmms_drake.CmmsProblem(scenario).dynamics.joint_path.evaluate_many(np.linspace(0, 1, 1001)).q
+    assert np.abs(np.diff(q, axis=0)).max() < 0.01  # rad per 1/1000 of the path
+    result = plan(scenario, method, num_gridpoints=50)
+    assert steps_explained(result) <= 1.01
+    assert check_plan(result, 10).torque_ratio <= 1.01
+
+
+def fold_path():
+    """Arm 1's wrist (0.2 m left of the bar's centre) passes through its base at s = 0.3 / 0.7123."""
+    return cmms_drake.paper_scenario("5.1", path_start=(0.2, -0.3), path_end=(0.2, 0.4123)), 0.3 / 0.7123
+
+
+def test_a_fold_between_samples_is_found_at_its_s():
+    scenario, s_fold = fold_path()
+    with pytest.raises(UnreachableError, match=r"arm 1 folds or stretches .* at s = ([0-9.]+)") as error:
+        cmms_drake.CmmsProblem(scenario)
+    s = float(str(error.value).split("at s = ")[1].split(",")[0])
+    assert s == pytest.approx(s_fold, abs=1e-6)
+
+
+def test_threads_sharing_a_scenario_get_the_serial_results():
+    scenario = cmms_drake.paper_scenario("5.2")
+    points = [(s, sdot, method) for s in (0.1, 0.4, 0.8) for sdot in (0.5, 2.0, 3.5) for method in ("lpp", "old")]
+    serial = []
+    for s, sdot, method in points:
+        try:
+            serial.append(cmms_drake.acceleration_bounds(scenario, s, sdot, method))
+        except cmms_drake.InfeasibleError as error:
+            serial.append(type(error))
+    plans = {method: plan(scenario, method, num_gridpoints=30).traversal_time for method in ("lpp", "old")}
+    problem = cmms_drake.CmmsProblem(scenario)
+    results, failures = {}, []
+
+    def work(worker):
+        try:
+            for k in range(worker, len(points), 3):
+                s, sdot, method = points[k]
+                try:
+                    results[k] = cmms_drake.acceleration_bounds(scenario, s, sdot, method)
+                except cmms_drake.InfeasibleError as error:
+                    results[k] = type(error)
+            for method in ("lpp", "old"):
+                results[(worker, method)] = plan(scenario, method, num_gridpoints=30, problem=problem).traversal_time
+        except Exception as error:  # noqa: BLE001 (the test reports any)
+            failures.append(error)
+
+    threads = [threading.Thread(target=work, args=(worker,)) for worker in range(3)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert not failures
+    assert [results[k] for k in range(len(points))] == serial
+    for worker in range(3):
+        for method in ("lpp", "old"):
+            assert results[(worker, method)] == plans[method]
+
+
+def test_mismatched_objects_are_refused():
+    a, b = cmms_drake.paper_scenario("5.1"), cmms_drake.paper_scenario("5.3")
+    with pytest.raises(CmmsError, match="prepared for another system"):
+        plan(a, "old", num_gridpoints=20, problem=cmms_drake.CmmsProblem(b))
+    with pytest.raises(CmmsError, match="either path= or problem="):
+        plan(a, "old", num_gridpoints=20, problem=cmms_drake.CmmsProblem(a),
+             path=cmms_drake.StraightLinePath((0.35, 1.0), (0.6, 1.3)))
+    result_b = plan(b, "old", num_gridpoints=20)
+    with pytest.raises(CmmsError, match="plan of another system"):
+        cmms_drake.build_simulation(a, result_b)
