@@ -141,8 +141,8 @@ class PlanarArmPath:
         self.path, self.geometry, self.elbow_sign, self.arm = path, geometry, elbow_sign, arm
         self.offset, self.tip_angle = planar_grasp(grasp, arm)
         self._s = np.linspace(0.0, 1.0, self.REFERENCE_SAMPLES)
+        self._reference = np.unwrap(self._raw(self._s)[0], axis=0)  # names the first unreachable sample
         self._check_singularities()
-        self._reference = np.unwrap(self._raw(self._s)[0], axis=0)
 
     def _task(self, s):
         return grasp_task(self.path.planar.evaluate_many(s), self.offset, self.tip_angle)
