@@ -109,7 +109,7 @@ def defining_module(name, obj):
 def summary(obj, module, name):
     """The first paragraph of the docstring (or "#:" comment) of ``module.name`` on one line: the
     whole summary, where autosummary's first sentence would end at "eq." or "Sec."."""
-    if isinstance(obj, type) or callable(obj):
+    if inspect.ismodule(obj) or isinstance(obj, type) or callable(obj):
         doc = inspect.cleandoc(obj.__doc__ or "")  # its own, not a base class's
     else:
         doc = "\n".join(ModuleAnalyzer.for_module(module).find_attr_docs().get(("", name), []))
@@ -122,6 +122,9 @@ def namespace_table():
     lines = [".. list-table::", "   :widths: 30 70", ""]
     for name in sorted(cmms_drake.__all__, key=str.lower):
         obj = getattr(cmms_drake, name)
+        if inspect.ismodule(obj):  # a submodule exported as a name (cmms_drake.plots)
+            lines += [f"   * - :py:mod:`{name} <{obj.__name__}>`", f"     - {summary(obj, obj.__name__, None)}"]
+            continue
         module, qualname = defining_module(name, obj)
         lines += [f"   * - :py:obj:`{name} <{module}.{qualname}>`",
                   f"     - .. py:currentmodule:: {module}",
