@@ -22,6 +22,7 @@ from cmms_drake.simulation import build_simulation, simulate
 from cmms_drake.systems import CmmsPlanner
 from cmms_drake.trajectories import Plan
 from cmms_drake.verification import PlanCheck, check_plan
+from cmms_drake.sweeps import sweep
 from cmms_drake import plots
 
 __all__ = [
@@ -31,5 +32,5 @@ __all__ = [
     "PiecewisePosePath", "Plan", "PlanCheck", "PlanarPosePath", "PosePath", "PosePoint", "Scenario",
     "StraightLinePath", "SwitchingError", "UnreachableError", "acceleration_bounds", "add_cmms_model",
     "build_plant", "build_simulation", "check_plan", "joint_limits", "paper_pair", "paper_scenario", "plan",
-    "plots", "simulate", "three_planar_arms", "ur5_pair",
+    "plots", "simulate", "sweep", "three_planar_arms", "ur5_pair",
 ]

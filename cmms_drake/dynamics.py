@@ -32,7 +32,8 @@ from cmms_drake.continuation import ContinuationJointPath
 from cmms_drake.kinematics import GivenArmPath, PlanarArmPath, SystemJointPath
 from cmms_drake.model import build_plant
 from cmms_drake.path import ObjectPath, check_path_parameter
-from cmms_drake.pose_path import PlanarPosePath, PosePath, as_pose_path
+from cmms_drake.pose_path import CheckedPath, PlanarPosePath, PosePath, as_pose_path
+from cmms_drake.symbolic_dynamics import SymbolicCoefficients
 from cmms_drake.system import as_system
 
 
@@ -122,7 +123,7 @@ class PathDynamics:
         if path is not None and not isinstance(path, (ObjectPath, PosePath)):
             raise CmmsError(f"path must be a cmms_drake.ObjectPath or PosePath, got {type(path).__name__}")
         self.path = self.system.path if path is None else path
-        self.pose_path = as_pose_path(self.path)
+        self.pose_path = CheckedPath(as_pose_path(self.path))
         self.model = build_plant(self.system)
         self.plant = self.model.plant
         self.context = self.plant.CreateDefaultContext()
@@ -139,14 +140,20 @@ class PathDynamics:
         # The point of each end-effector frame whose Jacobian J_i is: the object's centre
         # of mass (rigid contact) or the frame's origin, the grasp point (soft contact).
         self._p_EP = [np.zeros(3) if self._soft else arm.grasp.translation() for arm in self.system.arms]
+        # The coefficients as one generated numpy function of Drake's symbolic plant (cached per
+        # arm model), where its joints allow; else the plant's own calls, point by point.
+        try:
+            self._symbolic = SymbolicCoefficients(self.system, self.model, self._p_EP)
+        except CmmsError:
+            self._symbolic = None
 
     def _arm_path(self, k):
         arm = self.system.arms[k]
         if arm.joint_path is not None:
             return GivenArmPath(arm.joint_path, self.plant, self.model.arms[k], self.model.tips[k], arm.grasp,
                                 self.pose_path, arm.label(k))
-        if arm.planar_elbow_sign is not None and isinstance(self.pose_path, PlanarPosePath):
-            return PlanarArmPath(self.pose_path, self.model.arm_geometry(k), arm.grasp, arm.planar_elbow_sign,
+        if arm.planar_elbow_sign is not None and isinstance(self.pose_path.path, PlanarPosePath):
+            return PlanarArmPath(self.pose_path.path, self.model.arm_geometry(k), arm.grasp, arm.planar_elbow_sign,
                                  arm.label(k))
         return ContinuationJointPath(self.plant, self.model.arms[k], self.model.tips[k], arm.grasp,
                                      self.pose_path, arm.nominal_positions, arm.label(k))
@@ -171,6 +178,10 @@ class PathDynamics:
         joints = self.joint_path.evaluate_many(s)
         V1, V2 = self._path_velocities(points, joints.dq, joints.ddq)
         frames = wrench_frames(self.pose_path.path_frames(points))
+        if self._symbolic is not None:
+            c = self._symbolic.evaluate(joints.q, points.R, points.p, V1, V2)
+            rows = zip(s, joints.q, joints.dq, joints.ddq, c.a, c.b, c.g, zip(*c.J), c.B, c.H, c.c_v, c.c_g, frames)
+            return [DynamicsCoefficients(*row, self.slices) for row in rows]
         B = np.tile(np.eye(6), (self.system.num_arms, 1, 1))
         arm, bar = self._arm_v, self._bar_v
         result = []

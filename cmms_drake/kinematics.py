@@ -15,6 +15,7 @@ from pydrake.math import RotationMatrix
 from pydrake.trajectories import Trajectory
 
 from cmms_drake.errors import CmmsError, UnreachableError
+from cmms_drake.path import checked_path_points
 
 _TURN = np.array([[0.0, -1.0], [1.0, 0.0]])  # +90 deg rotation in the plane
 #: |sin q2| below this is a stretched or folded elbow: the task Jacobian is singular.
@@ -145,7 +146,7 @@ class PlanarArmPath:
         self._check_singularities()
 
     def _task(self, s):
-        return grasp_task(self.path.planar.evaluate_many(s), self.offset, self.tip_angle)
+        return grasp_task(checked_path_points(self.path.planar, s), self.offset, self.tip_angle)
 
     def _raw(self, s):
         return inverse_kinematics(self.geometry, self.elbow_sign, *self._task(s), s=s, arm=self.arm)

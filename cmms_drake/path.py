@@ -32,7 +32,9 @@ class PathPoint(NamedTuple):
 
 
 def check_path_parameter(s):
-    """``s`` as a float in [0, 1], or the package's error."""
+    """``s`` as a float in [0, 1], or the package's error (bools and strings are not numbers)."""
+    if isinstance(s, (bool, np.bool_, str, bytes)):
+        raise CmmsError(f"path parameter s must be a number, got {s!r}")
     try:
         value = float(s)
     except (TypeError, ValueError):
@@ -79,3 +81,38 @@ class StraightLinePath(ObjectPath):
         m = s.size
         return PathPoint(self.start + s[:, None] * delta, np.tile(delta, (m, 1)), np.zeros((m, 2)),
                          np.full(m, self.theta), np.zeros(m), np.zeros(m))
+
+
+def checked_path_points(path, s):
+    """``path.evaluate_many(s)`` of a user's planar path, validated: a :class:`PathPoint` of
+    finite float arrays p, dp, ddp (m, 2) and theta, dtheta, ddtheta (m,).
+
+    Raises:
+        CmmsError: if ``evaluate_many`` raises (naming the path's class) or returns anything
+            else; the message names the field and the first bad s.
+    """
+    s = np.asarray(s, dtype=float)
+    name = type(path).__name__
+    try:
+        point = path.evaluate_many(s)
+    except (CmmsError, KeyboardInterrupt):
+        raise
+    except BaseException as error:  # pydrake reports some failures as SystemExit
+        raise CmmsError(f"{name}.evaluate_many failed: {type(error).__name__}: {error}") from error
+    if not isinstance(point, tuple) or len(point) != 6:
+        raise CmmsError(f"{name}.evaluate_many must return a PathPoint (p, dp, ddp, theta, dtheta, ddtheta), "
+                        f"got {type(point).__name__}")
+    fields = []
+    for field, value, shape in zip(PathPoint._fields, point, [(s.size, 2)] * 3 + [(s.size,)] * 3):
+        try:
+            array = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise CmmsError(f"{name}.evaluate_many: {field} must be numbers, got {type(value).__name__}") from None
+        if array.shape != shape:
+            raise CmmsError(f"{name}.evaluate_many: {field} must have shape {shape} for {s.size} values of s, "
+                            f"got {array.shape}")
+        bad = ~np.isfinite(array.reshape(s.size, -1)).all(axis=1)
+        if bad.any():
+            raise CmmsError(f"{name}.evaluate_many: {field} is not finite at s = {s[bad.argmax()]:.6g}")
+        fields.append(array)
+    return PathPoint(*fields)

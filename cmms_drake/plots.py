@@ -17,6 +17,7 @@ from cmms_drake.errors import CmmsError
 from cmms_drake.old import acceleration_curves, limit_curves, load_split_rows
 from cmms_drake.planning import maximum_velocity_curve
 from cmms_drake.system import as_system
+from cmms_drake.sweep_plots import sweep_map, sweep_times  # noqa: F401 (the sweeps' figures, here too)
 
 #: How the limits are drawn in every figure.
 _LIMIT_STYLE = dict(color="k", lw=0.7, ls=":")

@@ -24,7 +24,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose, PiecewiseQuaternionSlerp
 
 from cmms_drake.errors import CmmsError
-from cmms_drake.path import ObjectPath, check_path_parameter
+from cmms_drake.path import ObjectPath, check_path_parameter, checked_path_points
 from cmms_drake.plane import PLANE_NORMAL, plane_vector_to_world
 
 #: How far R R^T may be from I and det R from 1 (max abs) for R to count as a rotation.
@@ -132,7 +132,7 @@ class PlanarPosePath(PosePath):
         self.planar = planar_path
 
     def evaluate_many(self, s):
-        point = self.planar.evaluate_many(s)
+        point = checked_path_points(self.planar, s)
         theta = np.asarray(point.theta, dtype=float)
         c, n = np.cos(theta), np.sin(theta)
         zero, one = np.zeros_like(theta), np.ones_like(theta)
@@ -237,6 +237,23 @@ def checked_points(path, s):
         raise CmmsError(f"{name}.evaluate_many: R is not a rotation matrix (orthonormal, det +1, to "
                         f"{ROTATION_TOLERANCE:g}) at s = {s[bad.argmax()]:.6g}")
     return point
+
+
+class CheckedPath(PosePath):
+    """A user's :class:`PosePath` whose every evaluation is validated (:func:`checked_points`).
+
+    Attributes:
+        path: the path it checks.
+    """
+
+    def __init__(self, path):
+        self.path = path
+
+    def evaluate_many(self, s):
+        return checked_points(self.path, s)
+
+    def path_frames(self, points):
+        return self.path.path_frames(points)
 
 
 def as_pose_path(path):

@@ -179,6 +179,9 @@ def _freeze(value):
 
 
 def _finite_array(name, value, shape):
+    entries = np.array(value, dtype=object).ravel() if np.ndim(value) else [value]
+    if any(isinstance(v, (bool, np.bool_, str, bytes)) for v in entries):
+        raise CmmsError(f"scenario {name} must be numbers of shape {shape} (not bools or strings), got {value!r}")
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError):

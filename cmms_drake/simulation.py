@@ -8,6 +8,7 @@ constraints (ball constraints at the grasp points for soft contact) (compliant: 
 limits, into the plant's actuation input, and a Meshcat visualizer.
 """
 
+import os
 from typing import NamedTuple
 
 import numpy as np
@@ -187,8 +188,7 @@ def simulate(plan, html_path=None, hold=DEFAULT_HOLD, meshcat=None, **options):
     Returns:
         :class:`SimulationResult`.
     """
-    if not hold >= 0:
-        raise CmmsError(f"hold must be >= 0 s, got {hold!r}")
+    _check_simulation(plan, html_path, hold, options)
     if meshcat is None and html_path is not None:
         meshcat = shared_meshcat()
     sim = build_simulation(plan.scenario, plan, meshcat=meshcat, **options)
@@ -206,6 +206,38 @@ def simulate(plan, html_path=None, hold=DEFAULT_HOLD, meshcat=None, **options):
             with open(html_path, "w") as stream:
                 stream.write(meshcat.StaticHtml())
     return _result(sim, plan, context, html_path)
+
+
+def _check_simulation(plan, html_path, hold, options):
+    """simulate()'s arguments, checked before anything is simulated (the package's error)."""
+    from cmms_drake.trajectories import Plan
+    if not isinstance(plan, Plan):
+        raise CmmsError(f"simulate needs a cmms_drake Plan, got {type(plan).__name__}")
+    if not _is_number(hold) or not 0.0 <= hold < np.inf:
+        raise CmmsError(f"hold must be >= 0 s (and finite), got {hold!r}")
+    unknown = sorted(set(options) - {"time_step", "pd", "kp", "kd"})
+    if unknown:
+        raise CmmsError(f"unknown simulate option(s) {unknown}; accepted: ['kd', 'kp', 'pd', 'time_step']")
+    time_step = options.get("time_step", DEFAULT_TIME_STEP)
+    if not _is_number(time_step) or not 0.0 < time_step < np.inf:
+        raise CmmsError(f"time_step must be a positive number of seconds, got {time_step!r}")
+    for name in ("kp", "kd"):
+        gain = options.get(name, 0.0)
+        if not _is_number(gain) or not 0.0 <= gain < np.inf:
+            raise CmmsError(f"{name} must be a finite gain >= 0, got {gain!r}")
+    if options.get("time_step", DEFAULT_TIME_STEP) > 0.1 * plan.traversal_time:
+        raise CmmsError(f"time_step {options['time_step']:g} s is too coarse for a {plan.traversal_time:.3g} s "
+                        "plan: it needs at least 10 steps (time_step <= 0.1 x traversal time)")
+    if html_path is not None:
+        if not isinstance(html_path, (str, os.PathLike)):
+            raise CmmsError(f"html_path must be a file path, got {type(html_path).__name__}")
+        folder = os.path.dirname(os.path.abspath(html_path))
+        if os.path.isdir(html_path) or not os.path.isdir(folder):
+            raise CmmsError(f"html_path {os.fspath(html_path)!r} must name a file in an existing folder")
+
+
+def _is_number(value):
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.integer, np.floating))
 
 
 def _set_initial_state(sim, plan, plant_context):

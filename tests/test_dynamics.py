@@ -31,12 +31,7 @@ def test_coefficients_equal_inverse_dynamics(case):
     for _ in range(20):
         s, sdot, sddot = random_motion(rng)
         c = dynamics.evaluate(s)
-        v1 = plant.GetVelocities(context).copy()
-        # d^2 v / ds^2 assembled from the joint path and the straight object path.
-        v2 = np.zeros_like(v1)
-        v2[arm_v] = c.ddq.ravel()
-        plant.SetVelocities(context, v1 * sdot)
-        vdot = v1 * sddot + v2 * sdot ** 2
+        vdot = dynamics.set_motion(context, c, sdot, sddot)
         expected = inverse_dynamics(plant, context, vdot)
         arms = c.a * sddot + c.b * sdot ** 2 + c.g
         obj = c.required_wrench(sdot, sddot)
@@ -121,6 +116,7 @@ def test_curved_turning_path_equals_inverse_dynamics():
     for _ in range(10):
         s, sdot, sddot = random_motion(rng)
         c = dynamics.evaluate(s)
+        dynamics.set_motion(context, c, sdot, sddot)
         point = dynamics.path.evaluate(s)
         normal = np.array([0.0, -1.0, 0.0])
         v1, v2 = np.zeros(12), np.zeros(12)

@@ -94,3 +94,57 @@ def test_mismatched_objects_are_refused():
     result_b = plan(b, "old", num_gridpoints=20)
     with pytest.raises(CmmsError, match="plan of another system"):
         cmms_drake.build_simulation(a, result_b)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"object_mass": "2"}, "object_mass must be numbers"), ({"object_mass": True}, "not bools"),
+    ({"torque_limits": ((True, 80, 50), (100, 80, 50))}, "not bools"),
+    ({"path_end": (np.nan, 1.4)}, "non-finite"), ({"velocity_limits": ((1, 1, 1), (1, 1, -1))}, "positive")])
+def test_scenario_values_of_the_wrong_type_are_refused(overrides, message):
+    with pytest.raises(CmmsError, match=message):
+        cmms_drake.paper_scenario("5.1", **overrides)
+
+
+@pytest.mark.parametrize("s", [True, "0.5", np.nan])
+def test_path_parameters_must_be_numbers(s):
+    with pytest.raises(CmmsError, match="path parameter s must"):
+        cmms_drake.acceleration_bounds(cmms_drake.paper_scenario("5.1"), s, 1.0, "lpp")
+
+
+class Broken(cmms_drake.ObjectPath):
+    """A user's path that goes wrong at some s: NaN, a wrong shape, or an exception."""
+
+    def __init__(self, fault):
+        self.fault = fault
+
+    def evaluate_many(self, s):
+        s = np.asarray(s, dtype=float)
+        m = s.size
+        p = np.column_stack([0.35 + 0.3 * s, 1.0 + 0.4 * s])
+        if self.fault == "raise" and np.any(s > 0.5):
+            raise IndexError("index 3 is out of bounds")
+        if self.fault == "nan":
+            p[s > 0.5] = np.nan
+        dp = np.tile([0.3, 0.4], (m, 1)) if self.fault != "shape" else np.zeros((m, 3))
+        return cmms_drake.PathPoint(p, dp, np.zeros((m, 2)), np.zeros(m), np.zeros(m), np.zeros(m))
+
+
+@pytest.mark.parametrize("fault, message", [("nan", "Broken.evaluate_many: p is not finite at s = 0.5"),
+                                            ("shape", "dp must have shape"),
+                                            ("raise", "Broken.evaluate_many failed: IndexError")])
+def test_a_broken_user_path_is_the_package_error(fault, message):
+    with pytest.raises(CmmsError, match=message):
+        plan(cmms_drake.paper_scenario("5.1"), "old", num_gridpoints=20, path=Broken(fault))
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"html_path": "/no/such/folder/x.html"}, "existing folder"), ({"html_path": True}, "file path"),
+    ({"hold": np.inf}, "hold must be"), ({"time_step": 0.5}, "too coarse"), ({"kp": np.nan}, "kp must be"),
+    ({"kd": "x"}, "kd must be"), ({"gains": 1}, "unknown simulate option")])
+def test_simulate_checks_its_arguments_before_simulating(options, message, tmp_path):
+    from conftest import plan_for
+    options = {key: (str(tmp_path) if value == "DIR" else value) for key, value in options.items()}
+    with pytest.raises(CmmsError, match=message):
+        cmms_drake.simulate(plan_for("5.1", "old"), **options)
+    with pytest.raises(CmmsError, match="existing folder"):
+        cmms_drake.simulate(plan_for("5.1", "old"), html_path=str(tmp_path))

@@ -1,0 +1,430 @@
+"""Eq. (5)-(6) coefficients at many path points at once, generated from Drake's symbolic plant.
+
+:class:`~cmms_drake.dynamics.PathDynamics` asks the numeric plant point by point (tens of
+microseconds of pybind calls each). :class:`SymbolicCoefficients` computes the same quantities for
+m points with one straight-line numpy function per arm model:
+
+* Each arm is parsed alone (:func:`cmms_drake.robots.load_arm`) with its base frame B
+  as the world, converted with ``ToSymbolic()``, and asked for its inverse dynamics
+  (``CalcInverseDynamics``: M v' and M v'' + C(q, v') v'), gravity forces (linear in
+  the gravity vector g_B), the Jacobian of a point P of its end-effector frame and P's
+  position, with q, v', v'', p_EP and g_B symbolic. The expressions are walked once
+  (``Expression.Unapply``), common subexpressions computed once, and compiled into a
+  numpy function of arrays over the points (all arms of one model in one call).
+  Functions are cached by the arm's structure (bodies, inertias, joints, rotor
+  inertias, end-effector frame), so identical arms share one, whatever their base pose.
+* The base pose X_WB turns the results into the world (J, P) numerically.
+* The object is a free body with its frame O at its centre of mass; with generalized
+  velocity V = [w_WO; v_WO] (world), its terms are Newton-Euler's in closed form:
+  H = [I_W w'; m v'], c_v = [I_W w'' + w' x I_W w'; m v''], c_g = [0; -m g], where
+  I_W = R_WO I_O R_WO^T.
+
+Supported: revolute, prismatic and weld joints, no force elements but gravity (else
+CmmsError). The tests hold every term to the full numeric plant.
+"""
+
+import sys
+import threading
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import (JacobianWrtVariable, MultibodyForces_, PrismaticJoint, RevoluteJoint,
+                                    WeldJoint)
+from pydrake.symbolic import Expression, ExpressionKind, MakeVectorVariable
+
+from cmms_drake.errors import CmmsError
+from cmms_drake.model import build_plant, models_directory
+from cmms_drake.robots import arm_joints, load_arm
+from cmms_drake.system import as_system
+
+#: Joint types the generated functions support (others raise CmmsError).
+SUPPORTED_JOINTS = (RevoluteJoint.kTypeName, PrismaticJoint.kTypeName, WeldJoint.kTypeName)
+
+
+class CoefficientArrays(NamedTuple):
+    """The coefficients of eq. (5)-(6) at m points, as in :class:`~cmms_drake.dynamics.DynamicsCoefficients`.
+
+    Attributes:
+        a, b, g: arm terms M q', M q'' + C(q, q') q', -tau_g of all joints, shape (m, n), N m (or N).
+        J: each arm's Jacobian of its point P in the world, rows [w; v], (K,) of shape (m, 6, n_i).
+        B: wrench maps of eq. (3), shape (m, K, 6, 6).
+        H, c_v, c_g: object terms of eq. (6), each shape (m, 6), [moment; force] in the world.
+        points: each arm's point P in the world, shape (m, K, 3), m.
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    g: np.ndarray
+    J: tuple
+    B: np.ndarray
+    H: np.ndarray
+    c_v: np.ndarray
+    c_g: np.ndarray
+    points: np.ndarray
+
+
+class ArmFunction:
+    """The generated terms of one arm model, in its base frame B, vectorized over rows.
+
+    Attributes:
+        num_joints: n, the arm's joints (in the order of the full plant's velocities).
+        source: the generated Python source.
+    """
+
+    def __init__(self, num_joints, source):
+        self.num_joints = num_joints
+        self.source = source
+        namespace = {"np": np}
+        exec(compile(source, "<cmms_drake symbolic arm>", "exec"), namespace)
+        self._function = namespace["arm_terms"]
+
+    def __call__(self, q, v1, v2, p_EP, g_B):
+        """The arm's terms at many points, row k of every argument and of the result being
+        one quantity's values (of any shape that broadcasts, e.g. (m,) or (arms, m)).
+
+        Args:
+            q, v1, v2: joint positions (rad or m), their first and second path derivatives, (n, ...).
+            p_EP: the point P in the end-effector frame E, (3, ...), m.
+            g_B: gravity in the base frame, (3, ...), m/s^2.
+
+        Returns:
+            Shape (9 n + 3, ...): rows a, b, g (n each), J_B row-major (6 n: rows [w; v] in B)
+            and p_BP (3), m.
+        """
+        shape = np.broadcast_shapes(*(x.shape[1:] for x in (q, v1, v2, p_EP, g_B)))
+        out = np.empty((9 * self.num_joints + 3,) + shape)
+        self._function(q, v1, v2, p_EP, g_B, out)
+        return out
+
+
+_CACHE = {}
+_LOCK = threading.Lock()
+
+
+def _arm_function(arm, key, joint_names, tip_name):
+    """The cached :class:`ArmFunction` of ``arm`` (a :class:`~cmms_drake.system.Arm`) whose
+    structure is ``key`` (:func:`arm_structure_key`), generated on first use. Thread-safe: one
+    lock serializes generation, so threads asking at once get one function."""
+    with _LOCK:
+        function = _CACHE.get(key)
+        if function is None:
+            function = _CACHE[key] = _generate(arm, key, joint_names, tip_name)
+        return function
+
+
+def clear_cache():
+    """Forget every generated function."""
+    with _LOCK:
+        _CACHE.clear()
+
+
+def arm_structure_key(plant, instance, tip):
+    """What the dynamics of an arm in its base frame depend on, as a hashable tuple.
+
+    The bodies (name, spatial inertia), the joints (type, bodies, frame poses, axis, rotor
+    inertia and gear ratio, except the base's weld pose in the world), the moving joints'
+    order and the end-effector frame ``tip``'s pose in its body.
+
+    Raises:
+        CmmsError: a joint type other than :data:`SUPPORTED_JOINTS`.
+    """
+    def pose(frame):
+        X = frame.GetFixedPoseInBodyFrame()
+        return frame.body().name(), tuple(X.GetAsMatrix34().ravel())
+
+    actuators = {plant.get_joint_actuator(i).joint().index(): plant.get_joint_actuator(i)
+                 for i in plant.GetJointActuatorIndices(instance)}
+    bodies = tuple((plant.get_body(i).name(), tuple(plant.get_body(i).default_spatial_inertia()
+                                                    .CopyToFullMatrix6().ravel()))
+                   for i in plant.GetBodyIndices(instance))
+    joints = []
+    for joint in (plant.get_joint(i) for i in plant.GetJointIndices(instance)):
+        if joint.type_name() not in SUPPORTED_JOINTS:
+            raise CmmsError(f"symbolic coefficients support {SUPPORTED_JOINTS} joints; "
+                            f"{joint.name()!r} is a {joint.type_name()} joint")
+        to_world = joint.parent_body().index() == plant.world_body().index()
+        parent = None if to_world else pose(joint.frame_on_parent())  # the base's pose is not structure
+        parameters = (joint.revolute_axis() if isinstance(joint, RevoluteJoint) else
+                      joint.translation_axis() if isinstance(joint, PrismaticJoint) else
+                      () if to_world else joint.X_FM().GetAsMatrix34().ravel())
+        actuator = actuators.get(joint.index())
+        rotor = () if actuator is None else (actuator.default_rotor_inertia(), actuator.default_gear_ratio())
+        joints.append((joint.name(), joint.type_name(), parent, pose(joint.frame_on_child()),
+                       tuple(parameters), rotor))
+    order = tuple(joint.name() for joint in arm_joints(plant, instance))
+    return bodies, tuple(joints), order, pose(tip)
+
+
+def _generate(arm, key, joint_names, tip_name):
+    """Parse ``arm`` alone with its base frame at the world, check its structure is ``key``
+    and generate its :class:`ArmFunction`."""
+    plant = MultibodyPlant(0.0)
+    instance = load_arm(plant, arm.model, "arm", RigidTransform(),
+                        package_paths={"cmms_drake": models_directory(), **dict(arm.package_paths)},
+                        base_frame=arm.base_frame)
+    plant.Finalize()
+    if arm_structure_key(plant, instance, plant.GetFrameByName(tip_name, instance)) != key:
+        raise CmmsError(f"{arm.model}: the model parsed again differs from the plant's (a changed file?)")
+    if plant.num_force_elements() != 1:
+        raise CmmsError(f"{arm.model}: symbolic coefficients support no force elements but gravity")
+    n = len(joint_names)
+    sizes = {"q": n, "v": n, "w": n, "p": 3, "g": 3}  # q, v1, v2, p_EP, g_B
+    variables = {name: MakeVectorVariable(size, name) for name, size in sizes.items()}
+    joints = [plant.GetJointByName(name, instance) for name in joint_names]
+    with np.errstate(all="ignore"):  # numpy checks the FPU flags after Drake's symbolic arithmetic
+        outputs = _arm_expressions(plant.ToSymbolic(), joints, plant.GetFrameByName(tip_name, instance).index(),
+                                   *(_expressions(x) for x in variables.values()))
+    inputs = {var.get_id(): f"{name}{k}" for name, vector in variables.items() for k, var in enumerate(vector)}
+    return ArmFunction(n, _source(outputs, inputs, sizes))
+
+
+def _arm_expressions(plant, joints, tip, q, v1, v2, p_EP, g_B):
+    """The rows of :meth:`ArmFunction.__call__` as Expressions of the symbolic ``plant`` of one
+    arm; ``joints`` in the order of q, v1, v2 (n each); ``tip`` the end-effector FrameIndex."""
+    context, zero = plant.CreateDefaultContext(), _expressions(np.zeros(len(joints)))
+    columns = [joint.velocity_start() for joint in joints]
+    plant.SetPositions(context, _placed(q, [joint.position_start() for joint in joints]))
+    no_forces = MultibodyForces_[Expression](plant)
+    plant.SetVelocities(context, zero)
+    a = plant.CalcInverseDynamics(context, _placed(v1, columns), no_forces)  # M v1
+    # -tau_g, linear in g_B: the inverse dynamics at rest under gravity along each axis. (Drake's
+    # symbolic CalcGravityGeneralizedForces is equal but takes minutes for a spatial arm.)
+    g = zero
+    for axis in range(3):
+        plant.mutable_gravity_field().set_gravity_vector(np.eye(3)[axis])
+        gravity = MultibodyForces_[Expression](plant)
+        plant.CalcForceElementsContribution(context, gravity)
+        g = g + g_B[axis] * plant.CalcInverseDynamics(context, zero, gravity)[columns]
+    plant.SetVelocities(context, _placed(v1, columns))
+    b = plant.CalcInverseDynamics(context, _placed(v2, columns), no_forces)  # M v2 + C(q, v1) v1
+    frame, world = plant.get_frame(tip), plant.world_frame()
+    J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frame, p_EP, world, world)
+    p_BP = plant.CalcPointsPositions(context, frame, p_EP.reshape(3, 1), world)
+    return np.concatenate([a[columns], b[columns], g, J[:, columns].ravel(), p_BP.ravel()])
+
+
+def _expressions(values):
+    return np.array([Expression(value) for value in values], dtype=object)
+
+
+def _placed(values, indices):
+    """``values`` at ``indices`` of a vector of Expressions (zero elsewhere)."""
+    vector = _expressions(np.zeros(len(indices)))
+    vector[indices] = values
+    return vector
+
+
+def _leaf(e):
+    """A float, a Variable's id or an ExpressionKind: what ``e`` is at a glance."""
+    if not isinstance(e, Expression):
+        return float(e)
+    kind = e.get_kind()
+    return (float(e.Evaluate()) if kind == ExpressionKind.Constant else
+            e.Unapply()[1][0].get_id() if kind == ExpressionKind.Var else kind)
+
+
+_UNARY = {"Sin": "np.sin", "Cos": "np.cos", "Tan": "np.tan", "Asin": "np.arcsin", "Acos": "np.arccos",
+          "Atan": "np.arctan", "Sinh": "np.sinh", "Cosh": "np.cosh", "Tanh": "np.tanh", "Exp": "np.exp",
+          "Log": "np.log", "Sqrt": "np.sqrt", "Abs": "np.abs", "Ceil": "np.ceil", "Floor": "np.floor"}
+_BINARY = {"Div": "({} / {})", "Pow": "({} ** {})", "Atan2": "np.arctan2({}, {})",
+           "Min": "np.minimum({}, {})", "Max": "np.maximum({}, {})"}
+
+
+def _literal(value):
+    return f"({value!r})" if value < 0 else repr(value)
+
+
+def _source(outputs, inputs, arguments):
+    """Straight-line numpy source of ``def arm_terms(<arguments>, out)``: out[i] = outputs[i].
+
+    ``inputs`` names each Variable by its id ("q0" is row 0 of argument q). Each distinct
+    subexpression is computed once: Drake's expressions are recognised by ``EqualTo`` (among
+    those of the same kind and leaves), the generated lines by their text.
+    """
+    lines = [f"def arm_terms({', '.join(arguments)}, out):"]
+    lines += [f"    {name}{k} = {name}[{k}]" for name, count in arguments.items() for k in range(count)]
+    seen, names = {}, {}  # signature -> [(Expression, name)]; code -> name
+
+    def line(code):
+        if code not in names:
+            names[code] = f"t{len(lines)}"
+            lines.append(f"    {names[code]} = {code}")
+        return names[code]
+
+    def scaled(factors):
+        """(c, name) with c * name the product of ``factors``, c their constant (kept out of the line)."""
+        constant = 1.0
+        if not isinstance(factors[0], Expression):
+            constant, factors = float(factors[0]), factors[1:]
+        factors = [emit(f) for f in factors]
+        return constant, factors[0] if len(factors) == 1 else line(" * ".join(factors))
+
+    def compute(kind, args):
+        if kind == "Mul":
+            c, name = scaled(args)
+            return name if c == 1.0 else f"-{name}" if c == -1.0 else f"{c!r} * {name}"
+        if kind == "Add":  # c0 + sum c_i t_i, a positive term first (no leading negation)
+            terms = [(arg, None) if not isinstance(arg, Expression) else scaled(arg.Unapply()[1])
+                     if arg.get_kind() == ExpressionKind.Mul else (1.0, emit(arg)) for arg in args]
+            terms = sorted((t for t in terms if t[1] is not None or t[0] != 0.0), key=lambda t: t[0] < 0)
+            code = ""
+            for c, name in terms:
+                term = f"{abs(c)!r}" if name is None else name if c in (1.0, -1.0) else f"{abs(c)!r} * {name}"
+                code += (" - " if c < 0 else " + ") + term
+            return code[3:] if code.startswith(" + ") else "-" + code[3:]
+        args = [emit(arg) for arg in args]
+        if kind in _UNARY:
+            return f"{_UNARY[kind]}({args[0]})"
+        if kind in _BINARY:
+            return _BINARY[kind].format(*args)
+        raise CmmsError(f"symbolic coefficients: no numpy form of a {kind} expression")
+
+    def emit(e):
+        """The name (or literal) of ``e``'s value in the generated code."""
+        if not isinstance(e, Expression):
+            return _literal(float(e))
+        kind = e.get_kind()
+        if kind == ExpressionKind.Constant:
+            return _literal(float(e.Evaluate()))
+        if kind == ExpressionKind.Var:
+            return inputs[e.Unapply()[1][0].get_id()]
+        # Drake's Expression has no Python hash (and its C++ hash walks the whole tree): look e up
+        # among the expressions of its kind and leaves by EqualTo, immediate for a shared cell.
+        args = e.Unapply()[1]
+        key = (kind, tuple(_leaf(arg) for arg in args))
+        for other, name in seen.get(key, ()):
+            if other.EqualTo(e):
+                return name
+        name = line(compute(kind.name, args))
+        seen.setdefault(key, []).append((e, name))
+        return name
+
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, 20000))
+    try:
+        results = [emit(e) for e in outputs]
+    finally:
+        sys.setrecursionlimit(limit)
+    lines += [f"    out[{i}] = {result}" for i, result in enumerate(results)]
+    return "\n".join(lines) + "\n"
+
+
+class SymbolicCoefficients:
+    """Vectorized :class:`~cmms_drake.dynamics.DynamicsCoefficients` terms of a system's plant.
+
+    Args:
+        system: a :class:`~cmms_drake.system.CooperativeSystem` (or a paper Scenario).
+        model: its :class:`~cmms_drake.model.CmmsModel` (default: ``build_plant(system)``),
+            the object a free body.
+        p_EP: each arm's point P in its end-effector frame E whose Jacobian J_i is, (K,) of
+            shape (3,), m; default the object's origin O (rigid contact) or E's origin (soft).
+
+    Attributes:
+        functions: each arm's :class:`ArmFunction` (shared between arms of one structure).
+    """
+
+    def __init__(self, system, model=None, p_EP=None):
+        self.system = as_system(system)
+        self.model = build_plant(self.system) if model is None else model
+        plant, model, K = self.model.plant, self.model, self.system.num_arms
+        if model.welded_to is not None:
+            raise CmmsError("symbolic coefficients need the object as a free body (not welded to an arm)")
+        self._soft = self.system.contact == "soft"
+        if p_EP is None:
+            p_EP = [np.zeros(3) if self._soft else arm.grasp.translation() for arm in self.system.arms]
+        self._p_EP = np.array(p_EP, dtype=float).reshape(K, 3)
+        self.slices = model.joint_slices()
+        self._arm_v = np.concatenate([model.arm_velocity_indices(k) for k in range(K)])
+        start = model.bar.floating_velocities_start_in_v()
+        self._bar_v = np.arange(start, start + 6)
+        context = plant.CreateDefaultContext()
+        gravity = plant.gravity_field().gravity_vector()
+        self.functions, self._bases = [], []
+        for k, arm in enumerate(self.system.arms):
+            instance, tip = model.arms[k], model.tips[k]
+            key = arm_structure_key(plant, instance, tip)
+            names = [joint.name() for joint in arm_joints(plant, instance)]
+            self.functions.append(_arm_function(arm, key, names, tip.name()))
+            X_WB = _base_frame(plant, instance).CalcPoseInWorld(context)
+            self._bases.append((X_WB.rotation().matrix(), X_WB.translation(),
+                                X_WB.rotation().inverse().multiply(gravity)))
+        self._groups = []  # (function, arms, joint columns (arms, n), p_EP and g_B (3, arms, 1))
+        for function in {id(f): f for f in self.functions}.values():
+            arms = [k for k in range(K) if self.functions[k] is function]
+            columns = np.array([np.arange(self.slices[k].start, self.slices[k].stop) for k in arms])
+            self._groups.append((function, arms, columns, self._p_EP[arms].T[:, :, None],
+                                 np.array([self._bases[k][2] for k in arms]).T[:, :, None]))
+        inertia = model.bar.default_spatial_inertia()
+        if not np.allclose(inertia.get_com(), 0.0):
+            raise CmmsError("symbolic coefficients need the object's frame at its centre of mass")
+        self._mass, self._inertia = inertia.get_mass(), inertia.CalcRotationalInertia().CopyToFullMatrix3()
+        self._gravity = gravity
+
+    @classmethod
+    def of(cls, dynamics):
+        """The coefficients of a :class:`~cmms_drake.dynamics.PathDynamics` (its plant and points)."""
+        return cls(dynamics.system, dynamics.model, dynamics._p_EP)
+
+    def evaluate(self, q, R, p, V1, V2):
+        """The :class:`CoefficientArrays` at m points.
+
+        Args:
+            q: the arms' joint positions, stacked (arm 1's first), shape (m, n), rad (or m).
+            R, p: the object's pose X_WO, shapes (m, 3, 3) and (m, 3) (m).
+            V1, V2: d(v)/ds and d^2(v)/ds^2 of the plant's generalized velocities, shape (m, nv).
+        """
+        q, R, p, V1, V2 = (np.asarray(x, dtype=float) for x in (q, R, p, V1, V2))
+        m, K = q.shape[0], self.system.num_arms
+        a, b, g = (np.empty_like(q) for _ in range(3))
+        J, points = [None] * K, np.empty((m, K, 3))
+        for function, arms, columns, p_EP, g_B in self._groups:  # arms of one structure in one call
+            n = function.num_joints
+            inputs = [np.ascontiguousarray(x[:, c].transpose(2, 1, 0)) for x, c in
+                      ((q, columns), (V1, self._arm_v[columns]), (V2, self._arm_v[columns]))]
+            out = function(*inputs, p_EP, g_B)  # (9 n + 3, arms, m)
+            for i, k in enumerate(arms):
+                R_WB, p_WB, _ = self._bases[k]
+                s = self.slices[k]
+                a[:, s], b[:, s], g[:, s] = out[:n, i].T, out[n:2 * n, i].T, out[2 * n:3 * n, i].T
+                J_W = R_WB @ out[3 * n:9 * n, i].reshape(2, 3, n * m)  # rows [w; v] from B to the world
+                J[k] = np.ascontiguousarray(J_W.reshape(6, n, m).transpose(2, 0, 1))
+                points[:, k] = p_WB + out[9 * n:, i].T @ R_WB.T
+        if self._soft:
+            B = np.tile(np.eye(6), (m, K, 1, 1))
+            r = points - p[:, None]
+            B[..., 0, 4], B[..., 0, 5], B[..., 1, 3] = -r[..., 2], r[..., 1], r[..., 2]
+            B[..., 1, 5], B[..., 2, 3], B[..., 2, 4] = -r[..., 0], -r[..., 1], r[..., 0]
+        else:
+            B = np.broadcast_to(np.eye(6), (m, K, 6, 6))  # read-only, as PathDynamics shares one B
+        H, c_v, c_g = self._object_terms(R, V1[:, self._bar_v], V2[:, self._bar_v])
+        return CoefficientArrays(a, b, g, tuple(J), B, H, c_v, c_g, points)
+
+    def _object_terms(self, R, V1, V2):
+        """H, c_v, c_g (each (m, 6)) of the free object from its orientation R (m, 3, 3) and V1, V2 (m, 6).
+
+        In O: w_O = R^T w, h = I_O w_O; in the world: I_W w = R h and w x I_W w = R (w_O x h).
+        """
+        w_O = R.transpose(0, 2, 1) @ np.stack([V1[:, :3], V2[:, :3]], axis=2)  # (m, 3, 2)
+        h = self._inertia @ w_O
+        w, Iw = w_O[:, :, 0], h[:, :, 0]
+        gyroscopic = np.stack([w[:, 1] * Iw[:, 2] - w[:, 2] * Iw[:, 1],
+                               w[:, 2] * Iw[:, 0] - w[:, 0] * Iw[:, 2],
+                               w[:, 0] * Iw[:, 1] - w[:, 1] * Iw[:, 0]], axis=1)
+        h[:, :, 1] += gyroscopic
+        moments = R @ h  # (m, 3, 2): I_W w' and I_W w'' + w' x I_W w'
+        H = np.concatenate([moments[:, :, 0], self._mass * V1[:, 3:]], axis=1)
+        c_v = np.concatenate([moments[:, :, 1], self._mass * V2[:, 3:]], axis=1)
+        c_g = np.zeros_like(H)
+        c_g[:, 3:] = -self._mass * self._gravity
+        return H, c_v, c_g
+
+
+def _base_frame(plant, instance):
+    """The frame of arm ``instance`` welded to the world."""
+    world = plant.world_body().index()
+    for joint in (plant.get_joint(i) for i in plant.GetJointIndices(instance)):
+        if joint.parent_body().index() == world:
+            return joint.frame_on_child()
+    raise CmmsError(f"{plant.GetModelInstanceName(instance)} is not welded to the world")

@@ -1,0 +1,222 @@
+"""SymbolicCoefficients against PathDynamics and the numeric plant; its cache and its threads."""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.symbolic import Variable, abs as sym_abs, atan2, cos, exp, sin, sqrt
+
+from cmms_drake import (Arm, CarriedObject, CmmsError, CmmsProblem, CooperativeSystem, LinearPosePath,
+                        MissingExtraError, build_plant, paper_scenario, three_planar_arms, ur5_pair)
+from cmms_drake import symbolic_dynamics
+from cmms_drake.symbolic_dynamics import SymbolicCoefficients, clear_cache
+
+#: A spatial arm: revolute joints about z, y and y, a prismatic joint along x, revolute joints
+#: about x and a skew axis; rotated joint frames, off-diagonal inertias, a rotor inertia.
+SPATIAL_ARM = """<?xml version="1.0"?>
+<sdf version="1.9" xmlns:drake="http://drake.mit.edu">
+  <model name="spatial_arm">
+    <link name="base"/>
+    {links}
+    <frame name="tool" attached_to="l6"><pose relative_to="l6">0.02 0.05 0.12 0.3 -0.2 0.1</pose></frame>
+    {joints}
+  </model>
+</sdf>
+"""
+JOINTS = [("revolute", "0 0 1", "0 0 0.1 0 0 0"), ("revolute", "0 1 0", "0 0.05 0.3 0.2 0 0"),
+          ("revolute", "0 1 0", "0.4 0 0 0 0 0.3"), ("prismatic", "1 0 0", "0.3 0 0.02 0 0.1 0"),
+          ("revolute", "1 0 0", "0.2 0 0 0 0 0"), ("revolute", "0.3 -0.5 0.8", "0.1 0.02 0 0.4 0.2 -0.1")]
+
+
+def spatial_arm_file(directory, mass_scale=1.0):
+    links, joints = [], []
+    for k, (kind, axis, pose) in enumerate(JOINTS, start=1):
+        mass = mass_scale * (2.0 - 0.25 * k)
+        links.append(f"""<link name="l{k}"><pose relative_to="j{k}"/><inertial>
+          <pose>0.05 0.01 {0.02 * k} 0.1 0.2 0.3</pose><mass>{mass}</mass><inertia>
+          <ixx>{0.02 * mass}</ixx><iyy>{0.03 * mass}</iyy><izz>{0.025 * mass}</izz>
+          <ixy>{0.002 * mass}</ixy><ixz>{-0.001 * mass}</ixz><iyz>{0.003 * mass}</iyz>
+          </inertia></inertial></link>""")
+        parent = "base" if k == 1 else f"l{k - 1}"
+        rotor = ("<drake:rotor_inertia>0.02</drake:rotor_inertia><drake:gear_ratio>5</drake:gear_ratio>"
+                 if k == 2 else "")
+        joints.append(f"""<joint name="j{k}" type="{kind}"><pose relative_to="{parent}">{pose}</pose>
+          <parent>{parent}</parent><child>l{k}</child>{rotor}<axis><xyz>{axis}</xyz>
+          <limit><lower>-10</lower><upper>10</upper><effort>100</effort></limit></axis></joint>""")
+    path = directory / f"spatial_arm_{mass_scale}.sdf"
+    path.write_text(SPATIAL_ARM.format(links="\n".join(links), joints="\n".join(joints)))
+    return str(path)
+
+
+def spatial_system(directory, contact="rigid", mass_scale=1.0):
+    """Two spatial arms on tilted bases holding a box, under a slanted gravity (no path is needed)."""
+    model = spatial_arm_file(directory, mass_scale)
+    bases = (RigidTransform(RollPitchYaw(0.3, 0.0, 0.0), [-0.6, 0.0, 0.0]),
+             RigidTransform(RollPitchYaw(0.2, -0.4, 2.5), [0.6, 0.1, 0.2]))
+    grasps = (RigidTransform(RollPitchYaw(0.1, 0.5, -0.3), [0.1, -0.02, 0.2]),
+              RigidTransform(RollPitchYaw(-1.0, 0.2, 2.0), [0.0, 0.05, 0.25]))
+    arms = [Arm(model=model, grasp=grasp, base_pose=base, base_frame="base", end_effector_frame="tool",
+                name=f"arm {k}") for k, (base, grasp) in enumerate(zip(bases, grasps))]
+    inertia = np.array([[0.05, 0.004, -0.002], [0.004, 0.03, 0.001], [-0.002, 0.001, 0.06]])
+    return CooperativeSystem(arms, CarriedObject(3.0, inertia), LinearPosePath((0, 0, 0.5), (0.1, 0, 0.6)),
+                             contact=contact, gravity=(0.3, -0.2, -9.7))
+
+
+def plant_terms(model, points, q, X_WO, v1, v2):
+    """The reference, from the numeric plant at one state: as PathDynamics computes it."""
+    plant = model.plant
+    context = plant.CreateDefaultContext()
+    arm_q = np.concatenate([model.arm_position_indices(k) for k in range(len(model.arms))])
+    arm_v = np.concatenate([model.arm_velocity_indices(k) for k in range(len(model.arms))])
+    bar = np.arange(6) + model.bar.floating_velocities_start_in_v()
+    positions = plant.GetPositions(context)
+    positions[arm_q] = q
+    plant.SetPositions(context, positions)
+    plant.SetFloatingBaseBodyPoseInWorldFrame(context, model.bar, X_WO)
+    plant.SetVelocities(context, v1)
+    M = plant.CalcMassMatrix(context)
+    a, b, g = M @ v1, M @ v2 + plant.CalcBiasTerm(context), -plant.CalcGravityGeneralizedForces(context)
+    world = plant.world_frame()
+    J = [plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, tip, point, world, world)
+         [:, arm_v[s]] for tip, point, s in zip(model.tips, points, model.joint_slices())]
+    P = [plant.CalcPointsPositions(context, tip, point, world).ravel()
+         for tip, point in zip(model.tips, points)]
+    return dict(a=a[arm_v], b=b[arm_v], g=g[arm_v], H=a[bar], c_v=b[bar], c_g=g[bar], J=J, points=np.array(P))
+
+
+def close(actual, expected, what):
+    expected = np.asarray(expected)
+    np.testing.assert_allclose(actual, expected, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(expected).max()),
+                               err_msg=what)
+
+
+def random_states(model, rng, m):
+    """m random (q, R, p, V1, V2): joints in [-2, 2], any orientation of the object."""
+    nv, n = model.plant.num_velocities(), sum(s.stop - s.start for s in model.joint_slices())
+    R = np.array([RotationMatrix(RollPitchYaw(*rng.uniform(-np.pi, np.pi, 3))).matrix() for _ in range(m)])
+    return (rng.uniform(-2, 2, (m, n)), R, rng.normal(size=(m, 3)), rng.normal(size=(m, nv)),
+            rng.normal(size=(m, nv)))
+
+
+def check_against_plant(system, m=8, seed=0):
+    model = build_plant(system)
+    symbolic = SymbolicCoefficients(system, model)
+    q, R, p, V1, V2 = random_states(model, np.random.default_rng(seed), m)
+    result = symbolic.evaluate(q, R, p, V1, V2)
+    for k in range(m):
+        expected = plant_terms(model, symbolic._p_EP, q[k], RigidTransform(RotationMatrix(R[k]), p[k]),
+                               V1[k], V2[k])
+        for name in ("a", "b", "g", "H", "c_v", "c_g", "points"):
+            close(getattr(result, name)[k], expected[name], f"{name} at state {k}")
+        for i, J in enumerate(expected["J"]):
+            close(result.J[i][k], J, f"J of arm {i + 1} at state {k}")
+        if system.contact == "soft":
+            r = expected["points"] - p[k]
+            for i in range(system.num_arms):
+                close(result.B[k, i, :3, 3:], np.cross(r[i], -np.eye(3)), f"B of arm {i + 1}")
+    return symbolic
+
+
+@pytest.mark.parametrize("contact", ["rigid", "soft"])
+def test_spatial_arms_equal_the_plant_at_random_states(tmp_path, contact):
+    symbolic = check_against_plant(spatial_system(tmp_path, contact))
+    assert symbolic.functions[0] is symbolic.functions[1]  # one structure, two base poses
+
+
+@pytest.mark.parametrize("make", [lambda: paper_scenario("5.1"), three_planar_arms])
+def test_planar_arms_equal_the_plant_at_random_states(make):
+    check_against_plant(make())
+
+
+def ur5_system():
+    try:
+        return ur5_pair(velocity_limits=None)
+    except MissingExtraError as error:
+        pytest.skip(str(error))
+
+
+def test_ur5_pair_equals_the_plant_at_random_states():
+    check_against_plant(ur5_system(), m=4)
+
+
+@pytest.mark.parametrize("make", [lambda: paper_scenario("5.1"), lambda: paper_scenario("5.1", contact="soft"),
+                                  three_planar_arms, ur5_system],
+                         ids=["5.1", "5.1 soft", "three arms", "UR5"])
+def test_equal_to_path_dynamics_along_the_path(make):
+    dynamics = CmmsProblem(make()).dynamics
+    s = np.linspace(0.0, 1.0, 21)
+    expected = dynamics.evaluate_many(s)
+    points, joints = dynamics.pose_path.evaluate_many(s), dynamics.joint_path.evaluate_many(s)
+    V1, V2 = dynamics._path_velocities(points, joints.dq, joints.ddq)
+    result = SymbolicCoefficients.of(dynamics).evaluate(joints.q, points.R, points.p, V1, V2)
+    for name in ("a", "b", "g", "H", "c_v", "c_g", "B"):
+        close(getattr(result, name), np.array([getattr(c, name) for c in expected]), name)
+    for i in range(dynamics.system.num_arms):
+        close(result.J[i], np.array([c.J[i] for c in expected]), f"J of arm {i + 1}")
+
+
+def test_functions_are_cached_by_the_arm_structure(tmp_path):
+    first = SymbolicCoefficients(paper_scenario("5.1"))
+    assert first.functions[0] is first.functions[1]
+    assert SymbolicCoefficients(three_planar_arms()).functions == [first.functions[0]] * 3
+    heavier = SymbolicCoefficients(spatial_system(tmp_path, mass_scale=2.0)).functions[0]
+    assert heavier is not SymbolicCoefficients(spatial_system(tmp_path)).functions[0]
+    clear_cache()
+    assert SymbolicCoefficients(paper_scenario("5.1")).functions[0] is not first.functions[0]
+
+
+def test_two_threads_generating_at_once_get_one_function(monkeypatch):
+    clear_cache()
+    generate, calls = symbolic_dynamics._generate, []
+
+    def slow_generate(*args):
+        calls.append(args)
+        time.sleep(0.2)
+        return generate(*args)
+
+    monkeypatch.setattr(symbolic_dynamics, "_generate", slow_generate)
+    system, barrier, results = paper_scenario("5.1"), threading.Barrier(2), [None, None]
+
+    def build(slot):
+        barrier.wait()
+        results[slot] = SymbolicCoefficients(system).functions[0]
+
+    threads = [threading.Thread(target=build, args=(slot,)) for slot in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert len(calls) == 1 and results[0] is results[1] is not None
+
+
+def test_generated_code_equals_drake_evaluate():
+    x, y = Variable("x"), Variable("y")
+    e = (sin(x) * cos(y) ** 2 - 3.0 * x / (1.5 + y * y) + sqrt(1.0 + x * x) * exp(-y)
+         + atan2(y, x) - sym_abs(x - 2.0 * y) + 1.0)
+    source = symbolic_dynamics._source([e, sin(x) * cos(y) ** 2, 2.5], {x.get_id(): "q0", y.get_id(): "q1"},
+                                       {"q": 2})
+    namespace = {"np": np}
+    exec(source, namespace)
+    values = np.random.default_rng(3).uniform(-2, 2, (2, 50))
+    out = np.empty((3, 50))
+    namespace["arm_terms"](values, out)
+    expected = [e.Evaluate({x: a, y: b}) for a, b in values.T]
+    np.testing.assert_allclose(out[0], expected, rtol=1e-14, atol=1e-14 * np.abs(expected).max())
+    assert np.all(out[2] == 2.5) and source.count("np.sin(q0)") == 1
+
+
+def test_unsupported_joints_are_refused(tmp_path):
+    model = tmp_path / "universal.sdf"
+    model.write_text("""<?xml version="1.0"?><sdf version="1.9"><model name="u">
+      <link name="base"/><link name="l1"><inertial><mass>1</mass></inertial></link>
+      <frame name="tip" attached_to="l1"><pose relative_to="l1">0.1 0 0 0 0 0</pose></frame>
+      <joint name="j1" type="universal"><parent>base</parent><child>l1</child>
+        <axis><xyz>1 0 0</xyz></axis><axis2><xyz>0 1 0</xyz></axis2></joint></model></sdf>""")
+    arm = Arm(model=str(model), grasp=RigidTransform(), base_frame="base")
+    system = CooperativeSystem([arm], CarriedObject(1.0, np.eye(3) * 0.01),
+                               LinearPosePath((0, 0, 0), (0, 0, 1)))
+    with pytest.raises(CmmsError, match="universal"):
+        SymbolicCoefficients(system)
