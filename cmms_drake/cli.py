@@ -26,10 +26,8 @@ CASES = ("5.1", "5.2", "5.3")
 SYSTEMS = ("paper", "three_planar_arms", "ur5_pair")
 #: The method the paper shows for each case (its figures and our recording).
 PAPER_METHOD = {"5.1": "old", "5.2": "lpp", "5.3": "old"}
-#: What --system ur5_pair plans: plan() enforces torque limits only, so the URDF's joint
-#: velocity limits are dropped (the override cmms_drake.ur5_pair(velocity_limits=None)).
-UR5_NOTE = ("ur5_pair: planned with velocity_limits=None (the URDF's joint velocity limits are "
-            "dropped: the planner enforces torque limits only)")
+#: What --system ur5_pair plans: the URDF's torque and joint velocity limits, both enforced.
+UR5_NOTE = "ur5_pair: planned within the URDF's joint velocity limits (3.15-3.2 rad/s) and its torque limits"
 
 EPILOG = ("The table's columns: " + " ".join(column_notes(paper=True)) +
           " Figures: for each --integrator, the phase plane of the methods planned and, per method "
@@ -48,11 +46,11 @@ def parser():
         epilog=EPILOG)
     p.add_argument("--system", choices=SYSTEMS, default="paper",
                    help="built-in system: paper (the paper's two planar arms, cases by --case; default), "
-                        "three_planar_arms, or ur5_pair (planned with velocity_limits=None)")
+                        "three_planar_arms, or ur5_pair (within its URDF's velocity limits)")
     p.add_argument("--case", choices=CASES, action="append",
                    help="paper case to run (repeat for several; default: all three); --system paper only")
     p.add_argument("--method", choices=("lpp", "old", "fixed"),
-                   help="plan only this method (default: LPP, OLD (two arms) and the equal split)")
+                   help="plan only this method (default: LPP, OLD and the equal split)")
     p.add_argument("--alpha", default=None,
                    help="the load split of --method fixed: arm 1's share in [0, 1] for two arms "
                         "(default 0.5), or one share per arm separated by commas, e.g. 0.5,0.25,0.25 "
@@ -84,7 +82,7 @@ def _system(args):
     if args.system == "three_planar_arms":
         return cmms_drake.three_planar_arms()
     if args.system == "ur5_pair":
-        return cmms_drake.ur5_pair(velocity_limits=None)
+        return cmms_drake.ur5_pair()
     return None
 
 
@@ -135,9 +133,6 @@ def _check(args, system):
     if args.case and system is not None:
         raise CmmsError(f"--case picks a paper case: it needs --system paper, not --system {args.system}")
     num_arms = 2 if system is None else system.num_arms
-    if args.method == "old" and num_arms != 2:
-        raise CmmsError(f"--method old (the closed form of Sec. 4) is for two arms; --system {args.system} "
-                        f"has {num_arms}: use --method lpp or --method fixed")
     alpha = _alpha(args.alpha, num_arms)
     options = {"torque_tolerance": _tolerance(args.torque_tolerance), "max_refinements": args.max_refinements}
     if args.method is None:

@@ -77,9 +77,9 @@ def table_methods(case):
 
 
 def system_methods(system):
-    """(method, alpha) rows of any system: LPP, OLD (two arms only) and the equal split."""
+    """(method, alpha) rows of any system: LPP, OLD (over the simplex for K > 2) and the equal split."""
     K = as_system(system).num_arms
-    return [("lpp", None)] + ([("old", None)] if K == 2 else []) + [("fixed", 0.5 if K == 2 else (1.0 / K,) * K)]
+    return [("lpp", None), ("old", None), ("fixed", 0.5 if K == 2 else (1.0 / K,) * K)]
 
 
 def method_label(method, alpha=None):

@@ -111,7 +111,6 @@ def test_csv_states_its_units_and_uses_milliseconds(tmp_path, capsys):
 def test_bad_options_give_one_line_errors_without_numpy_reprs(capsys, tmp_path):
     for argv, message in [(["--gridpoints", "2"], "--gridpoints must be at least 3"),
                           (["--method", "fixed", "--alpha", "2"], "--alpha must lie in"),
-                          (["--system", "three_planar_arms", "--method", "old"], "--method old"),
                           (["--system", "three_planar_arms", "--method", "fixed", "--alpha", "0.5"], "3 shares"),
                           (["--system", "three_planar_arms", "--case", "5.1"], "--system paper"),
                           (["--torque-tolerance", "-1"], "--torque-tolerance")]:
@@ -135,7 +134,7 @@ def test_help_documents_every_option_and_the_columns(capsys):
     for option in ("--system", "--case", "--method", "--alpha", "--integrator", "--gridpoints", "--torque-tolerance",
                    "--max-refinements", "--output", "--no-plots", "--no-simulation", "--meshcat"):
         assert option in text
-    for column in ("p.steps", "p.cpu s", "three_planar_arms", "ur5_pair", "velocity_limits=None"):
+    for column in ("p.steps", "p.cpu s", "three_planar_arms", "ur5_pair", "velocity limits"):
         assert column in " ".join(text.split())
 
 
@@ -144,7 +143,7 @@ def test_three_planar_arms_one_row_per_method_and_figures_per_method(tmp_path, c
                  "--no-simulation", "--output", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     rows = table(tmp_path)
-    assert [row["method"] for row in rows] == ["lpp", "fixed equal"]  # no OLD for three arms
+    assert [row["method"] for row in rows] == ["lpp", "old", "fixed equal"]  # OLD over the simplex
     assert all(row["case"] == "three_planar_arms" and float(row["traversal time (ms)"]) > 0 and row["steps"]
                for row in rows)
     assert "paper ms" not in out and "system" in out
@@ -157,7 +156,7 @@ def test_three_planar_arms_one_row_per_method_and_figures_per_method(tmp_path, c
     assert "three_planar_arms_lpp_reachability_load_distribution.png" not in shown
 
 
-def test_ur5_pair_is_planned_without_velocity_limits(tmp_path, capsys):
+def test_ur5_pair_is_planned_within_its_velocity_limits(tmp_path, capsys):
     from cmms_drake.robots import MissingExtraError, example_robot_data_directory
     try:
         example_robot_data_directory()
