@@ -260,6 +260,9 @@ def optimal_load_distribution(rows, alpha_range=(0.0, 1.0)):
     Returns:
         :class:`LoadSplitBounds`, or None if no alpha admits any value.
     """
+    rows = _without_constant_rows(rows)
+    if rows is None:
+        return None
     alphas = candidate_alphas(rows, alpha_range)
     f, g = acceleration_curves(rows, alphas)
     scale = np.maximum(1.0, np.maximum(np.abs(np.where(np.isfinite(f), f, 0.0)),
@@ -271,6 +274,20 @@ def optimal_load_distribution(rows, alpha_range=(0.0, 1.0)):
     i_max = _best(alphas, f, np.max(f))
     i_min = _best(alphas, -g, -np.min(g))
     return LoadSplitBounds(float(g[i_min]), float(f[i_max]), float(alphas[i_min]), float(alphas[i_max]))
+
+
+def _without_constant_rows(rows):
+    """``rows`` without those that bound neither the variable nor alpha (a0 = a1 = b1 = 0: a joint
+    speed limit at a fixed sdot^2), or None if one of them is violated (to the candidates'
+    tolerance). They add no corner, only candidates to test."""
+    constant = (rows.a0 == 0.0) & (rows.a1 == 0.0) & (rows.b1 == 0.0)
+    if not constant.any():
+        return rows
+    b0, lower, upper = rows.b0[constant], rows.lower[constant], rows.upper[constant]
+    slack = FEASIBILITY_TOLERANCE * np.maximum(1.0, np.abs(np.where(np.isfinite(upper), upper, 0.0)))
+    if np.any((b0 < lower - slack) | (b0 > upper + slack)):
+        return None
+    return LoadSplitRows(*(part[~constant] for part in rows))
 
 
 def _best(alphas, values, best):

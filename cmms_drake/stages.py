@@ -140,7 +140,23 @@ class SplitStage:
                 return x
         return None
 
+    def _row_sets(self):
+        return (self.rows,)
+
+    def _x_cap(self):
+        """The least bound of the rows on sdot^2 alone (the joint speed limits of eq. q'^2 x <= v^2
+        at the gridpoint), inf if none: where it is admissible it is the top, and no bisection
+        needs to find it."""
+        caps = [np.inf]
+        for rows in self._row_sets():
+            alone = (rows.a0 == 0) & (rows.a1 == 0) & (rows.p1 == 0) & (rows.q1 == 0) & (rows.p0 > 0)
+            caps.extend((rows.upper[alone] - rows.q0[alone]) / rows.p0[alone])
+        return min(caps)
+
     def _upper_bracket(self, x):
+        cap = self._x_cap()
+        if x < cap < np.inf:
+            return cap
         high = max(1.0, 4.0 * x)
         while self.feasible(high) and high < MAX_X:
             high *= 4.0
@@ -186,6 +202,9 @@ class SimplexStage(SplitStage):
     def _split_near(self, x, u, side):
         shares = simplex.simplex_alphas(self._at_speed(x), u, target=side)
         return side if shares is None else shares
+
+    def _row_sets(self):
+        return self.rows
 
 
 class LppStage:
