@@ -84,5 +84,6 @@ def check_plan(plan, resolution=10):
 
 def _arm_joint(slices, index):
     """(arm, joint), counted from 1, of ``index`` in the stacked joint vector."""
+    index = int(index)
     arm = next(k for k, part in enumerate(slices) if part.start <= index < part.stop)
     return arm + 1, index - slices[arm].start + 1
