@@ -222,27 +222,14 @@ def format_table(rows, footer=False):
             cells.append(fmt(r.paper_time and 1e3 * r.paper_time, "8.0f"))
         if r.error is not None:
             notes.append(f"[{len(notes) + 1}] {r.case} {r.method} {r.integrator}: {r.error}")
-            cells.append(f"{'failed':>8}")
-            if paper:
-                cells.append(fmt(r.paper_switch, "8.3f"))
-            cells.append(f"{f'see [{len(notes)}]':>{switch_width}}")
-            if paper:
-                cells.append(fmt(r.paper_steps, "7d"))
-            cells.append(f"{'-':>5}")
-            if paper:
-                cells.append(fmt(r.paper_compute, "7.2f"))
-            cells.append(f"{'-':>7}")
+            ours = (f"{'failed':>8}", f"{f'see [{len(notes)}]':>{switch_width}}", f"{'-':>5}", f"{'-':>7}")
         else:
-            cells.append(f"{1e3 * r.traversal_time:8.1f}")
-            if paper:
-                cells.append(fmt(r.paper_switch, "8.3f"))
-            cells.append(f"{format_switches(r.switching_points):>{switch_width}}")
-            if paper:
-                cells.append(fmt(r.paper_steps, "7d"))
-            cells.append(f"{r.steps:5d}")
-            if paper:
-                cells.append(fmt(r.paper_compute, "7.2f"))
-            cells.append(f"{r.compute_time:7.3f}")
+            ours = (f"{1e3 * r.traversal_time:8.1f}", f"{format_switches(r.switching_points):>{switch_width}}",
+                    f"{r.steps:5d}", f"{r.compute_time:7.3f}")
+        theirs = (fmt(r.paper_switch, "8.3f"), fmt(r.paper_steps, "7d"), fmt(r.paper_compute, "7.2f"))
+        cells.append(ours[0])
+        for mine, paper_cell in zip(ours[1:], theirs):
+            cells += [paper_cell, mine] if paper else [mine]
         lines.append(" ".join(cells))
     if notes:
         lines += ["", "Failed rows:"] + notes
