@@ -3,7 +3,7 @@ table for any system (``system_plans``).
 
 The paper's numbers (Moon and Ahmad, Sec. 5) come from its lost Figure 4
 scenario on a Gould NP1; ours come from the reconstructed reference scenario
-(REFERENCE.md Sec. 2), so traversal times differ while their relations hold.
+(the README's "reference scenario"), so traversal times differ while their relations hold.
 """
 
 from typing import NamedTuple, Optional

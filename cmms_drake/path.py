@@ -45,7 +45,7 @@ def check_path_parameter(s):
 
 
 class ObjectPath:
-    """Base class of object paths, s in [0, 1] (normalized, REFERENCE.md Sec. 1).
+    """Base class of planar object paths, s in [0, 1] (normalized: the paper's switching points lie in it).
 
     Subclasses implement :meth:`evaluate_many`.
     """
