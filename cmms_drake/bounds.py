@@ -12,7 +12,7 @@ import numpy as np
 
 from cmms_drake.dynamics import PathDynamics, check_speed
 from cmms_drake.errors import CmmsError, InfeasibleError
-from cmms_drake.lpp import LppProblem, TorqueRatioProgram
+from cmms_drake.lpp import LeastInternalProgram, LppProblem, TorqueRatioProgram
 from cmms_drake.model import joint_limits
 from cmms_drake import old, simplex
 from cmms_drake.kinematic_limits import KinematicLimits, kinematic_rows
@@ -77,13 +77,20 @@ class CmmsProblem:
         """Each joint's torque limit, shape (n,), N m (inf where unbounded)."""
         return self.limits.effort
 
-    def lpp(self, load_split=None, interpolation=False, regularized=False):
+    def lpp(self, load_split=None, interpolation=False):
         """The :class:`~cmms_drake.lpp.LppProblem` for a load split (None: free; else the
-        shares of :meth:`shares`), discretization and regularization, built on first use."""
+        shares of :meth:`shares`) and discretization, built on first use."""
         shares = None if load_split is None else self.shares(load_split)
-        return self._program((shares, interpolation, regularized), LppProblem, shares,
-                             interpolation=interpolation, regularized=regularized,
+        return self._program((shares, interpolation), LppProblem, shares, interpolation=interpolation,
                              kinematic_limits=self.kinematic_limits)
+
+    def least_internal_program(self):
+        """The :class:`~cmms_drake.lpp.LeastInternalProgram` (the plans' wrench choice), built on first use."""
+        if "least internal" not in self._programs:
+            self._programs["least internal"] = LeastInternalProgram(
+                self.torque_limits, self.dynamics.slices, self._internal_bounds,
+                soft_contact=self.system.contact == "soft")
+        return self._programs["least internal"]
 
     def torque_ratio_program(self, load_split=None):
         """The :class:`~cmms_drake.lpp.TorqueRatioProgram` for a load split, built on first use."""

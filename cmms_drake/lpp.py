@@ -21,7 +21,7 @@ sddot and sdot^2 + 2 delta sddot there. The program is built once (Drake
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.solvers import ClpSolver, MathematicalProgram, SolutionResult
+from pydrake.solvers import ClarabelSolver, ClpSolver, MathematicalProgram, SolutionResult
 
 from cmms_drake.kinematic_limits import kinematic_rows
 
@@ -179,13 +179,10 @@ class LppProblem:
         interpolation: add the constraints of the next gridpoint (planning stages).
         kinematic_limits: :class:`~cmms_drake.kinematic_limits.KinematicLimits` of the
             joints (velocity and acceleration rows in (sddot, sdot^2)), or None.
-        regularized: add slacks w_i >= |F_i - mean_j F_j| so that :meth:`least_internal_wrenches`
-            can pick, among the wrenches of a given (sddot, sdot^2), those with the
-            least internal wrench (the LP's vertex solutions may squeeze the object hard).
     """
 
     def __init__(self, torque_limits, slices, internal_bounds=None, soft_contact=False, load_split=None,
-                 interpolation=False, regularized=False, kinematic_limits=None):
+                 interpolation=False, kinematic_limits=None):
         self._limits = np.asarray(torque_limits, dtype=float).ravel()
         shape = LpShape(tuple(slices))
         prog = MathematicalProgram()
@@ -201,15 +198,6 @@ class LppProblem:
                                             load_split, name, kinematic_limits))
         self.interpolation = bool(interpolation)
         cost_variables = ux
-        if regularized:
-            nF = shape.num_wrench
-            self._w = prog.NewContinuousVariables(nF, "w")
-            # F_i - mean_j F_j, stacked: (I - 1 1^T / K) kron I_6.
-            internal = np.kron(np.eye(shape.num_arms) - 1.0 / shape.num_arms, np.eye(6))
-            for sign in (1.0, -1.0):  # +-(F_i - mean F) - w_i <= 0
-                prog.AddLinearConstraint(np.hstack([sign * internal, -np.eye(nF)]), np.full(nF, -np.inf),
-                                         np.zeros(nF), np.concatenate([self._blocks[0].F, self._w]))
-            cost_variables = np.concatenate([ux, self._w])
         self._cost = prog.AddLinearCost(np.zeros(cost_variables.size), 0.0, cost_variables)
         self.prog = prog
         self._solver = ClpSolver()
@@ -257,23 +245,6 @@ class LppProblem:
         self.set_stage(coefficients, coefficients)
         self.set_x(x)
         self.set_next_x(-np.inf, np.inf)
-
-    def least_internal_wrenches(self, coefficients, x, u):
-        """Wrenches (K, 6) at (sdot^2, sddot) = (x, u) minimizing sum_i |F_i - mean F|, or None
-        if (x, u) is not admissible."""
-        self._load_point(coefficients, x)
-        return self._least_internal_at(u)
-
-    def _least_internal_at(self, u):
-        self._u_box.evaluator().set_bounds([u], [u])
-        cost = np.zeros(self._cost.variables().size)
-        cost[2:] = 1.0
-        self._cost.evaluator().UpdateCoefficients(cost, 0.0)
-        result = self._solver.Solve(self.prog)
-        self._u_box.evaluator().set_bounds([-np.inf], [np.inf])
-        if result.get_solution_result() != SolutionResult.kSolutionFound:
-            return None
-        return result.GetSolution(self._blocks[0].F).reshape(-1, 6)
 
     def solve(self, coefficients, sdot):
         """Minimum and maximum sddot at the phase-plane point (s, sdot) (eq. 10)."""
@@ -346,3 +317,40 @@ class TorqueRatioProgram:
         return (float(result.GetSolution(self._r)[0]),
                 result.GetSolution(self._block.tau),
                 result.GetSolution(self._block.F).reshape(-1, 6))
+
+
+class LeastInternalProgram:
+    """The wrenches a planned motion uses: a QP over the wrenches at one point of the motion.
+
+    At s with sdot^2 = x and sddot = u given, among the torques and wrenches of (11)-(13)
+    (internal-force bounds and contact as in :class:`LppProblem`) it finds those of least
+    internal wrench sum_i |F_i - mean_j F_j|^2. The minimizer is unique and continuous in
+    (s, x, u) where the admissible set is, so the planned torques and wrenches are continuous
+    wherever the plan's sddot is (an LP's vertex solutions jump between samples). Solved with
+    Drake's ``ClarabelSolver`` (an interior-point method, to about 1e-8).
+
+    Args:
+        torque_limits, slices, internal_bounds, soft_contact: as for :class:`LppProblem`.
+    """
+
+    def __init__(self, torque_limits, slices, internal_bounds=None, soft_contact=False):
+        limits = np.asarray(torque_limits, dtype=float).ravel()
+        shape = LpShape(tuple(slices))
+        prog = MathematicalProgram()
+        ux = prog.NewContinuousVariables(2, "ux")
+        self._ux = prog.AddBoundingBoxConstraint(np.zeros(2), np.zeros(2), ux)
+        self._block = _PointBlock(prog, ux, shape, limits, internal_bounds, soft_contact, None, "")
+        internal = np.kron(np.eye(shape.num_arms) - 1.0 / shape.num_arms, np.eye(6))
+        prog.AddQuadraticCost(2.0 * internal.T @ internal, np.zeros(shape.num_wrench), self._block.F,
+                              is_convex=True)
+        self.prog, self._solver = prog, ClarabelSolver()
+
+    def wrenches(self, coefficients, x, u):
+        """The wrenches (K, 6) of least internal wrench at sdot^2 = x, sddot = u (1/s^2), or None if
+        no torques within the limits and wrenches within the force constraints move the object so."""
+        self._block.load(coefficients, 0.0)
+        self._ux.evaluator().set_bounds([u, x], [u, x])
+        result = self._solver.Solve(self.prog)
+        if result.get_solution_result() != SolutionResult.kSolutionFound:
+            return None
+        return result.GetSolution(self._block.F).reshape(-1, 6)

@@ -191,9 +191,10 @@ class Plan:
         """End-effector wrenches (K, 6) of the plan at a sample of ``stage``.
 
         Split methods: F_i = alpha_i P + eps_i (eq. 29).
-        LPP: F_i = P / K + W_i, with W_i = F_i - mean_j F_j of the LP wrenches at
-        the sample that have the least sum_i |W_i|, so that the object is not
-        squeezed harder than the limits require. Where the sample
+        LPP: F_i = P / K + W_i, with W_i = F_i - mean_j F_j of the admissible wrenches at
+        the sample of least sum_i |W_i|^2 (:class:`~cmms_drake.lpp.LeastInternalProgram`:
+        unique, so torques and wrenches are continuous where sddot is, and the object is
+        not squeezed harder than the limits require). Where the sample
         needs more than the limits (between gridpoints, within the planner's
         ``torque_tolerance``), the wrenches that pass them least
         (:class:`~cmms_drake.lpp.TorqueRatioProgram`).
@@ -205,7 +206,7 @@ class Plan:
             return self._lpp_wrenches(coefficients, sdot, sddot, P)
 
     def _lpp_wrenches(self, coefficients, sdot, sddot, P):
-        F = self.problem.lpp(regularized=True).least_internal_wrenches(coefficients, sdot ** 2, sddot)
+        F = self.problem.least_internal_program().wrenches(coefficients, sdot ** 2, sddot)
         if F is None:
             found = self.problem.torque_ratio_program().ratio(coefficients, sdot ** 2, sddot)
             if found is None:

@@ -1,8 +1,43 @@
 import functools
+import weakref
 
 import pytest
 
 import cmms_drake
+import cmms_drake.planning
+
+#: How far check_plan may find a returned plan past its limits: plan()'s default torque_tolerance,
+#: plus the difference between its samples and check_plan's (uniform in time, 10 a stage).
+CHECK_TOLERANCE = 1.5e-2
+
+
+_PLANNER = cmms_drake.planning.plan
+_CHECKED = weakref.WeakSet()
+
+
+@functools.wraps(_PLANNER)  # to introspection (the API reference's test) it is plan() itself
+def checked_plan(*args, **options):
+    result = _PLANNER(*args, **options)
+    # plan()'s promise, for every plan the tests get: its limits hold by inverse dynamics at ten
+    # samples a stage (check_plan) within its torque_tolerance and the difference of the samples.
+    tolerance = options.get("torque_tolerance", 1e-2)
+    if tolerance is not None and result not in _CHECKED:
+        check = cmms_drake.check_plan(result, 10)
+        limit = 1.0 + max(tolerance, 0.0) + CHECK_TOLERANCE
+        assert check.torque_ratio <= limit, (check.torque_ratio, check.worst_joint, check.worst_s)
+        assert check.velocity_ratio <= limit and check.acceleration_ratio <= limit, check
+        _CHECKED.add(result)
+    return result
+
+
+@pytest.fixture(autouse=True)
+def every_plan_keeps_its_limits(monkeypatch, request):
+    """Every plan a test gets from plan() goes through :func:`checked_plan`."""
+    monkeypatch.setattr(cmms_drake.planning, "plan", checked_plan)
+    monkeypatch.setattr(cmms_drake, "plan", checked_plan)
+    if getattr(request.module, "plan", None) is _PLANNER:
+        monkeypatch.setattr(request.module, "plan", checked_plan)
+    yield
 
 
 @functools.lru_cache(maxsize=None)
@@ -27,6 +62,5 @@ def problem_53():
 
 @functools.lru_cache(maxsize=None)
 def plan_for(case, method, integrator="reachability", num_gridpoints=100, **options):
-    from cmms_drake.planning import plan
     problem = problem_for(case)
-    return plan(problem.scenario, method, integrator, num_gridpoints, problem=problem, **options)
+    return checked_plan(problem.scenario, method, integrator, num_gridpoints, problem=problem, **options)
