@@ -124,6 +124,7 @@ class PathDynamics:
             raise CmmsError(f"path must be a cmms_drake.ObjectPath or PosePath, got {type(path).__name__}")
         self.path = self.system.path if path is None else path
         self.pose_path = CheckedPath(as_pose_path(self.path))
+        check_corners(self.pose_path)
         self.model = build_plant(self.system)
         self.plant = self.model.plant
         self.context = self.plant.CreateDefaultContext()
@@ -243,6 +244,39 @@ class PathDynamics:
                 r = tip.CalcPoseInWorld(context).translation() - X_WO.translation()
                 B[k, :3, 3:] = skew(r)
         return tuple(J), B
+
+
+#: Samples of s on which :func:`check_corners` looks for jumps of the path's derivative.
+CORNER_SAMPLES = 401
+
+
+def check_corners(path, num_samples=CORNER_SAMPLES):
+    """Refuse a path whose V = [w; p'] jumps (a corner): the planner would take it at full speed.
+
+    Between samples h apart a continuous V changes by at most about h max |A|; a change of more
+    than four times that (and 1e-9 of the path's own scale) is a jump, located by bisection.
+
+    Raises:
+        CmmsError: naming the s of the first corner and the size of the jump.
+    """
+    s = np.linspace(0.0, 1.0, num_samples)
+    points = path.evaluate_many(s)
+    step = np.linalg.norm(np.diff(points.V, axis=0), axis=1)
+    scale = max(np.abs(points.V).max(), 1e-300)
+    curvature = np.linalg.norm(points.A, axis=1)
+    allowed = 4.0 * np.diff(s) * np.maximum(curvature[:-1], curvature[1:]) + 1e-9 * scale
+    corners = np.flatnonzero(step > allowed)
+    if corners.size:
+        low, high = s[corners[0]], s[corners[0] + 1]
+        jump = step[corners[0]]
+        for _ in range(40):  # the jump stays in the half whose ends differ by most of it
+            middle = 0.5 * (low + high)
+            V = path.evaluate_many(np.array([low, middle, high])).V
+            low, high = (low, middle) if np.linalg.norm(V[1] - V[0]) > 0.5 * jump else (middle, high)
+        raise CmmsError(
+            f"the path's velocity V = [w; p'] jumps by {jump:.3g} (of {scale:.3g}) at s = {0.5 * (low + high):.6g}: "
+            "a corner, which the planner would pass at full speed; split the path there and plan "
+            "each piece to rest (sdot_end=0), or smooth the corner")
 
 
 def check_speed(sdot, s=None):

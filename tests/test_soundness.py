@@ -148,3 +148,24 @@ def test_simulate_checks_its_arguments_before_simulating(options, message, tmp_p
         cmms_drake.simulate(plan_for("5.1", "old"), **options)
     with pytest.raises(CmmsError, match="existing folder"):
         cmms_drake.simulate(plan_for("5.1", "old"), html_path=str(tmp_path))
+
+
+def test_a_corner_in_the_path_is_refused_at_its_s():
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.trajectories import PiecewisePose
+    poses = [RigidTransform(RotationMatrix.MakeYRotation(-angle), [x, 0.0, z])
+             for angle, x, z in ((0.0, 0.35, 1.0), (0.3, 0.45, 1.1), (0.0, 0.65, 1.4))]
+    corner = cmms_drake.PiecewisePosePath(PiecewisePose.MakeLinear([0.0, 1.0, 3.0], poses))  # a break at s = 1/3
+    with pytest.raises(CmmsError, match=r"velocity V = \[w; p'\] jumps .* at s = 0.33333"):
+        plan(cmms_drake.paper_scenario("5.1"), "old", num_gridpoints=20, path=corner)
+
+
+def test_smooth_paths_have_no_corners():
+    arc = cmms_drake.PiecewisePosePath.from_trajectories
+    from pydrake.trajectories import PiecewisePolynomial, PiecewiseQuaternionSlerp
+    from pydrake.math import RotationMatrix
+    position = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        [0.0, 0.5, 1.0], np.array([[0.35, 0.5, 0.65], [0.0, 0.0, 0.0], [1.0, 1.25, 1.4]]), np.zeros(3), np.zeros(3))
+    orientation = PiecewiseQuaternionSlerp([0.0, 1.0], [RotationMatrix(), RotationMatrix.MakeYRotation(-0.2)])
+    result = plan(cmms_drake.paper_scenario("5.1"), "old", num_gridpoints=30, path=arc(position, orientation))
+    assert result.traversal_time > 0
