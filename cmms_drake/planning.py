@@ -180,6 +180,13 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
         result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = excess.kind_ratios
         over = excess.stages_over(tolerance)
         if not over.size:
+            dense = _bent_stages(result)
+            if dense.size:
+                excess = _Excess(*result.limit_ratios(DENSE_FRACTIONS, dense), problem.limits.names)
+                over = excess.stages_over(tolerance)
+                result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = np.maximum(
+                    [result.torque_ratio, result.velocity_ratio, result.acceleration_ratio], excess.kind_ratios)
+        if not over.size:
             break
         if refinement == max_refinements:
             raise excess.error(tolerance, max_refinements)
@@ -249,6 +256,26 @@ class _Excess:
             f"between gridpoints (torque_tolerance {tolerance:g}): use more gridpoints, the interpolation "
             "discretization, or a larger max_refinements or torque_tolerance", float(self.s[k]),
             float(self.ratios[k]))
+
+
+#: Where plan() checks the stages whose joint path bends within them (:func:`_bent_stages`).
+DENSE_FRACTIONS = np.linspace(0.0, 1.0, 9)[1:-1]
+#: A stage bends where q' or q'' at its middle leaves the mean of its ends by this share of their
+#: largest value along the path (near a fold of an arm, for one).
+BEND_TOLERANCE = 1e-2
+
+
+def _bent_stages(result):
+    """The stages whose q' or q'' is far from linear within them: there one checked sample a
+    stage cannot vouch for the motion, so plan() checks seven (:data:`DENSE_FRACTIONS`)."""
+    grid = result.gridpoints
+    joint_path = result.problem.dynamics.joint_path
+    ends, middles = joint_path.evaluate_many(grid), joint_path.evaluate_many(0.5 * (grid[:-1] + grid[1:]))
+    bent = np.zeros(grid.size - 1, dtype=bool)
+    for at_ends, at_middles in ((ends.dq, middles.dq), (ends.ddq, middles.ddq)):
+        scale = max(np.abs(at_ends).max(), 1e-12)
+        bent |= np.abs(at_middles - 0.5 * (at_ends[:-1] + at_ends[1:])).max(axis=1) > BEND_TOLERANCE * scale
+    return np.flatnonzero(bent)
 
 
 def _halved(gridpoints, stages):

@@ -127,7 +127,7 @@ class Plan:
         s[end], sdot[end] = self.gridpoints[stage[end] + 1], self.sdot[stage[end] + 1]
         return self.times[stage] + local, s, sdot, u, stage
 
-    def limit_ratios(self, fractions):
+    def limit_ratios(self, fractions, stages=None):
         """The least ratios to each kind of limit at ``fractions`` (F,) of every stage's duration.
 
         Kinds (columns): torque (max_j |tau_j| / limit_j; split methods: the torques of the
@@ -136,16 +136,21 @@ class Plan:
         (|q_j' sdot| / v_j) and joint acceleration (|q_j' sddot + q_j'' sdot^2| / a_j); 0 where
         a joint is unbounded.
 
+        Args:
+            fractions: where in each stage, (F,), 0 its start and 1 its end.
+            stages: which stages (default: all N).
+
         Returns:
             s (M,), ratios (M, 3), the worst joint of each (M, 3: its index in the stacked
             joint vector), the stage of each sample (M,); M = N F.
         """
+        stages = np.arange(self.sddot.size) if stages is None else np.asarray(stages, dtype=int)
         with self.problem.lock:
-            return self._limit_ratios(np.asarray(fractions, dtype=float))
+            return self._limit_ratios(np.asarray(fractions, dtype=float), stages)
 
-    def _limit_ratios(self, fractions):
-        stage = np.repeat(np.arange(self.sddot.size), fractions.size)
-        _, s, sdot, u, stage = self._stage_samples(stage, np.tile(fractions, self.sddot.size))
+    def _limit_ratios(self, fractions, stages):
+        stage = np.repeat(stages, fractions.size)
+        _, s, sdot, u, stage = self._stage_samples(stage, np.tile(fractions, stages.size))
         limits = self.problem.torque_limits
         program = self.problem.torque_ratio_program() if self.load_shares is None else None
         ratios, joints = np.zeros((s.size, 3)), np.zeros((s.size, 3), dtype=int)
