@@ -85,7 +85,8 @@ def inverse_kinematics(geometry, elbow_sign, x, dx, ddx, s, arm):
         k = int(np.argmax(out))
         raise UnreachableError(
             f"{arm} cannot reach the grasp at s = {s[k]:.6g}: its wrist at "
-            f"{tuple(np.round(wrist[k] + geometry.base, 6))} m is {np.linalg.norm(wrist[k]):.6g} m "
+            f"({wrist[k, 0] + geometry.base[0]:.6g}, {wrist[k, 1] + geometry.base[1]:.6g}) m is "
+            f"{np.linalg.norm(wrist[k]):.6g} m "
             f"from the base, outside [{abs(l1 - l2):.6g}, {l1 + l2:.6g}] m")
     q2 = elbow_sign * np.arccos(c2)
     singular = np.abs(np.sin(q2)) < SINGULAR_SIN_Q2
