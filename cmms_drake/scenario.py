@@ -216,7 +216,7 @@ def _validate(scenario):
         limits = _finite_array("internal_force_limits", scenario.internal_force_limits, (2,))
         if np.any(limits < 0):
             raise CmmsError(
-                f"internal_force_limits (normal_N, moment_Nm) must be non-negative, got {tuple(limits)}")
+                f"internal_force_limits (normal_N, moment_Nm) must be non-negative, got {limits.tolist()}")
     for name in ("velocity_limits", "acceleration_limits"):
         if getattr(scenario, name) is not None:
             limits = _finite_array(name, getattr(scenario, name), (2, 3))
