@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from cmms_drake import CmmsProblem, paper_scenario
+from cmms_drake import CmmsProblem, paper_scenario, ur5_pair
 from cmms_drake.drake_toppra import DrakeToppraBaseline
 from cmms_drake.planning import plan
 
@@ -73,6 +73,26 @@ def main():
             name = f"{method} {integrator}" + (" unchecked" if "torque_tolerance" in options else "")
             print(f"{N:5d} {name:<32} {1e3 * elapsed:10.2f} {elapsed / reference:7.2f} "
                   f"{1e3 * elapsed / (N - 1):13.3f}", flush=True)
+    spatial_and_preparation(args.repeats, args.case)
+
+
+def spatial_and_preparation(repeats, case, N=100):
+    """The UR5 pair's LPP against Drake's Toppra on its welded alpha = (1, 0) problem, and a plan
+    of a system seen for the first time (its problem built inside the call) against a cached one."""
+    grid = np.linspace(0.0, 1.0, N)
+    ur5 = CmmsProblem(ur5_pair(velocity_limits=None))
+    drake = DrakeToppraBaseline(ur5.system, (1.0, 0.0), ur5)
+    reference = median_time(lambda: drake.solve(grid), repeats)
+    lpp = median_time(lambda: plan(ur5.system, "lpp", gridpoints=grid, problem=ur5), repeats)
+    print(f"UR5 pair, N = {N}: Drake Toppra (arm A carries) {1e3 * reference:.1f} ms, LPP {1e3 * lpp:.1f} ms, "
+          f"ratio {lpp / reference:.2f}")
+    cached = CmmsProblem(paper_scenario(case))
+    warm = median_time(lambda: plan(cached.scenario, "old", gridpoints=grid, problem=cached), repeats)
+    masses = iter(np.linspace(1.5, 2.5, 1000))  # a new scenario each call: nothing cached
+    cold = median_time(lambda: plan(paper_scenario(case, object_mass=float(next(masses))), "old", gridpoints=grid),
+                       repeats)
+    print(f"OLD, case {case}, N = {N}: cached problem {1e3 * warm:.1f} ms, new scenario {1e3 * cold:.1f} ms "
+          f"({cold / warm:.2f} x)")
 
 
 if __name__ == "__main__":
