@@ -287,7 +287,12 @@ def check_speed(sdot, s=None):
         value = float(sdot)
     except (TypeError, ValueError):
         raise CmmsError(f"path speed sdot must be a number, got {sdot!r}") from None
-    if not np.isfinite(value) or value < 0.0:
+    if not np.isfinite(value) or value < 0.0 or value > MAX_SPEED:
         where = "" if s is None else f" at s = {s}"
-        raise CmmsError(f"path speed sdot must be finite and >= 0{where}, got {sdot!r}")
+        raise CmmsError(f"path speed sdot must be finite, >= 0 and at most {MAX_SPEED:g} 1/s{where}, got {sdot!r}")
     return value
+
+
+#: The largest path speed the package takes, 1/s (the planners cap sdot^2 at 1e8; beyond 1e100
+#: sdot^2 leaves floating point).
+MAX_SPEED = 1e100

@@ -250,9 +250,10 @@ class LppProblem:
         """Minimum and maximum sddot at the phase-plane point (s, sdot) (eq. 10)."""
         self._load_point(coefficients, sdot ** 2)
         status, maximum = self.extreme("u", +1)
-        if status != SolutionResult.kSolutionFound:
+        if status == SolutionResult.kSolutionFound:
+            status, minimum = self.extreme("u", -1)
+        if status != SolutionResult.kSolutionFound:  # either side: at the exact edge Clp may say so once
             return LppStatus(False, self.reason(), None, None)
-        _, minimum = self.extreme("u", -1)
         return LppStatus(True, "", minimum, maximum)
 
     def reason(self):

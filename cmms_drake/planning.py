@@ -15,7 +15,7 @@ from cmms_drake.system import as_system
 from cmms_drake.dynamics import check_speed
 from cmms_drake.errors import CmmsError, DiscretizationError, InfeasibleError, SwitchingError, check_count
 from cmms_drake.reachability import reachability
-from cmms_drake.stages import LppStage, SimplexStage, SplitStage
+from cmms_drake.stages import MAX_X, LppStage, SimplexStage, SplitStage
 from cmms_drake.switching import switching_integration
 from cmms_drake.trajectories import Plan
 
@@ -172,6 +172,7 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
         except SwitchingError:
             _raise_if_infeasible(problem, method, gridpoints, alpha, x_start, x_end)
             raise
+        _check_speeds(profile)
         result = Plan(problem, method, integrator, profile, switching_points, steps, 0.0, alpha)
         if tolerance is None:
             break
@@ -206,6 +207,17 @@ def _problem(scenario, system, options):
     if options.get("path") is not None:
         raise CmmsError("give either path= or problem= (a problem holds its own path), not both")
     return problem
+
+
+def _check_speeds(profile):
+    """Refuse profiles that reach the stages' cap on sdot^2 (:data:`~cmms_drake.stages.MAX_X`):
+    limits so loose that the path speed is unbounded for any practical purpose."""
+    top = float(np.max(profile.x))
+    if top >= 0.999 * MAX_X:
+        i = int(np.argmax(profile.x))
+        raise CmmsError(f"the limits allow path speeds of {np.sqrt(top):.3g} 1/s and more at s = "
+                        f"{profile.gridpoints[i]:.6g} (the planner caps sdot at {np.sqrt(MAX_X):g} 1/s): "
+                        "are the torque limits meant to be that large?")
 
 
 def _reported_alpha(shares):

@@ -179,3 +179,15 @@ def test_a_path_passing_a_millimetre_from_a_fold_is_planned_within_its_limits(me
     result = plan(scenario, method, num_gridpoints=100)
     assert result.refinements >= 1
     assert check_plan(result, 10).torque_ratio <= 1.01
+
+
+@pytest.mark.parametrize("method", ["lpp", "old"])
+def test_limits_so_loose_that_speeds_leave_the_cap_are_refused_alike(method):
+    scenario = cmms_drake.paper_scenario("5.1", torque_limits=((1e12,) * 3,) * 2)
+    with pytest.raises(CmmsError, match="the limits allow path speeds of .* and more"):
+        plan(scenario, method, num_gridpoints=30)
+
+
+def test_huge_speeds_are_refused_not_overflowed():
+    with pytest.raises(CmmsError, match="path speed sdot must be finite, >= 0 and at most"):
+        cmms_drake.acceleration_bounds(cmms_drake.paper_scenario("5.1"), 0.5, 1e200)
