@@ -287,9 +287,11 @@ def check_speed(sdot, s=None):
         value = float(sdot)
     except (TypeError, ValueError):
         raise CmmsError(f"path speed sdot must be a number, got {sdot!r}") from None
-    if not np.isfinite(value) or value < 0.0 or value > MAX_SPEED:
-        where = "" if s is None else f" at s = {s}"
-        raise CmmsError(f"path speed sdot must be finite, >= 0 and at most {MAX_SPEED:g} 1/s{where}, got {sdot!r}")
+    where = "" if s is None else f" at s = {s}"
+    if not np.isfinite(value) or value < 0.0:
+        raise CmmsError(f"path speed sdot must be finite and >= 0{where}, got {sdot!r}")
+    if value > MAX_SPEED:
+        raise CmmsError(f"path speed sdot must be at most {MAX_SPEED:g} 1/s{where}, got {sdot!r}")
     return value
 
 

@@ -189,5 +189,5 @@ def test_limits_so_loose_that_speeds_leave_the_cap_are_refused_alike(method):
 
 
 def test_huge_speeds_are_refused_not_overflowed():
-    with pytest.raises(CmmsError, match="path speed sdot must be finite, >= 0 and at most"):
+    with pytest.raises(CmmsError, match="path speed sdot must be at most 1e\\+100"):
         cmms_drake.acceleration_bounds(cmms_drake.paper_scenario("5.1"), 0.5, 1e200)
