@@ -11,7 +11,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from cmms_drake.dynamics import PathDynamics, check_speed
-from cmms_drake.errors import CmmsError, InfeasibleError
+from cmms_drake.errors import CmmsError, InfeasibleError, plain
 from cmms_drake.lpp import LeastInternalProgram, LppProblem, TorqueRatioProgram
 from cmms_drake.model import joint_limits
 from cmms_drake import old, simplex
@@ -71,6 +71,11 @@ class CmmsProblem:
         #: One lock for the problem's programs and its dynamics' context: a CmmsProblem may be
         #: shared between threads, which then take turns.
         self.lock = self.dynamics.lock
+
+    @property
+    def internal_bounded(self):
+        """Whether the LP bounds the internal forces (eq. 8)."""
+        return self._internal_bounds is not None
 
     @property
     def torque_limits(self):
@@ -208,23 +213,23 @@ def check_alpha(alpha, num_arms=2):
     shares. K arms: K shares, each >= 0, summing to 1 (to 1e-9).
     """
     if isinstance(alpha, bool) or isinstance(alpha, (str, bytes)):
-        raise CmmsError(f"alpha must be a number in [0, 1] or {num_arms} shares, got {alpha!r}")
+        raise CmmsError(f"alpha must be a number in [0, 1] or {num_arms} shares, got {plain(alpha)}")
     if np.ndim(alpha) == 0 and num_arms == 2:
         try:
             value = float(alpha)
         except (TypeError, ValueError):
-            raise CmmsError(f"alpha must be a number in [0, 1], got {alpha!r}") from None
+            raise CmmsError(f"alpha must be a number in [0, 1], got {plain(alpha)}") from None
         if not 0.0 <= value <= 1.0:
-            raise CmmsError(f"alpha (the load share of arm 1) must lie in [0, 1], got {alpha!r}")
+            raise CmmsError(f"alpha (the load share of arm 1) must lie in [0, 1], got {plain(alpha)}")
         return (value, 1.0 - value)
     if np.ndim(alpha) != 1 or len(alpha) != num_arms or any(isinstance(a, (bool, str)) for a in alpha):
-        raise CmmsError(f"alpha must be {num_arms} load shares (one per arm), got {alpha!r}")
+        raise CmmsError(f"alpha must be {num_arms} load shares (one per arm), got {plain(alpha)}")
     try:
         shares = np.array(alpha, dtype=float)
     except (TypeError, ValueError):
-        raise CmmsError(f"alpha must be {num_arms} numbers, got {alpha!r}") from None
+        raise CmmsError(f"alpha must be {num_arms} numbers, got {plain(alpha)}") from None
     if not np.all(shares >= 0.0) or not abs(shares.sum() - 1.0) <= 1e-9:
-        raise CmmsError(f"the load shares alpha must be >= 0 and sum to 1, got {alpha!r}")
+        raise CmmsError(f"the load shares alpha must be >= 0 and sum to 1, got {plain(alpha)}")
     return tuple(float(a) for a in shares)
 
 

@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, plain
 from cmms_drake.paper import (CSV_HEADER, column_notes, csv_rows, format_table, method_label, paper_plans,
                               system_methods, system_plans, table_methods, table_rows)
 
@@ -92,7 +92,7 @@ def _tolerance(text):
     try:
         value = float(text)
     except ValueError:
-        raise CmmsError(f"--torque-tolerance must be a number >= 0 or 'none', got {text!r}") from None
+        raise CmmsError(f"--torque-tolerance must be a number >= 0 or 'none', got {plain(text)}") from None
     if not 0.0 <= value < np.inf:
         raise CmmsError(f"--torque-tolerance must be a finite number >= 0 or 'none', got {text}")
     return value
@@ -105,7 +105,7 @@ def _alpha(text, num_arms):
     try:
         values = [float(part) for part in text.split(",")]
     except ValueError:
-        raise CmmsError(f"--alpha must be a number or {num_arms} numbers separated by commas, got {text!r}") \
+        raise CmmsError(f"--alpha must be a number or {num_arms} numbers separated by commas, got {plain(text)}") \
             from None
     if len(values) == 1 and num_arms == 2:
         if not 0.0 <= values[0] <= 1.0:

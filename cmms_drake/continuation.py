@@ -49,7 +49,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceIndex
 from pydrake.solvers import Solve
 
-from cmms_drake.errors import CmmsError, UnreachableError, check_count
+from cmms_drake.errors import CmmsError, UnreachableError, check_count, plain
 from cmms_drake.pose_path import as_pose_path
 
 #: sigma_r / sigma_1 below this is a singular arm. Above it J's condition number is < 1e6, so the
@@ -348,9 +348,9 @@ class ContinuationJointPath:
         try:
             s = np.array(s, dtype=float)
         except (TypeError, ValueError):
-            raise CmmsError(f"path parameters s must be numbers, got {s!r}") from None
+            raise CmmsError(f"path parameters s must be numbers, got {plain(s)}") from None
         if s.ndim != 1 or not np.all((s >= 0.0) & (s <= 1.0)):
-            raise CmmsError(f"path parameters s must be a 1-D array of values in [0, 1], got {s!r}")
+            raise CmmsError(f"path parameters s must be a 1-D array of values in [0, 1], got {plain(s)}")
         return s
 
     def _check_nominal(self, nominal):
@@ -360,7 +360,7 @@ class ContinuationJointPath:
         numbers = array.dtype.kind in "fiu" and array.shape == (self.num_positions,)
         if not numbers or not np.all(np.isfinite(array)):
             raise CmmsError(f"{self.name}: nominal_positions must be {self.num_positions} finite numbers, "
-                            f"got {nominal!r}")
+                            f"got {plain(nominal)}")
         return array.astype(float)
 
     def _generic_rank(self, nominal):
@@ -612,7 +612,7 @@ def _inside(q, lower, upper):
 
 def _check_name(name):
     if not isinstance(name, str) or not name:
-        raise CmmsError(f"the arm's name must be a non-empty string, got {name!r}")
+        raise CmmsError(f"the arm's name must be a non-empty string, got {plain(name)}")
     return name
 
 
@@ -620,13 +620,13 @@ def _check_plant(plant, instance, frame, name):
     """CmmsError unless ``frame`` is a Frame of ``instance`` in the finalized float ``plant``
     whose joints are all revolute, prismatic or welds, with at least one joint position."""
     if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
-        raise CmmsError(f"{name}: plant must be a finalized float MultibodyPlant, got {plant!r}")
+        raise CmmsError(f"{name}: plant must be a finalized float MultibodyPlant, got {plain(plant)}")
     if not isinstance(instance, ModelInstanceIndex) or not 0 <= int(instance) < plant.num_model_instances():
-        raise CmmsError(f"{name}: instance must be a ModelInstanceIndex of the plant, got {instance!r}")
+        raise CmmsError(f"{name}: instance must be a ModelInstanceIndex of the plant, got {plain(instance)}")
     if (not isinstance(frame, Frame) or frame.GetParentPlant() is not plant
             or frame.model_instance() != instance):
         raise CmmsError(f"{name}: end_effector_frame must be a Frame of model instance "
-                        f"{plant.GetModelInstanceName(instance)!r} in the plant, got {frame!r}")
+                        f"{plant.GetModelInstanceName(instance)!r} in the plant, got {plain(frame)}")
     joints = [plant.get_joint(index) for index in plant.GetJointIndices(instance)]
     others = [joint.name() for joint in joints if joint.type_name() not in _ALLOWED_JOINTS]
     if others:

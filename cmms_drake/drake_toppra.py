@@ -15,7 +15,7 @@ from pydrake.multibody.optimization import Toppra, ToppraDiscretization
 from pydrake.trajectories import PiecewisePolynomial
 
 from cmms_drake.bounds import CmmsProblem, check_alpha
-from cmms_drake.errors import CmmsError, InfeasibleError
+from cmms_drake.errors import CmmsError, InfeasibleError, plain
 from cmms_drake.model import build_plant
 from cmms_drake.system import as_system
 
@@ -53,7 +53,7 @@ def carrier_arm(alpha, num_arms):
         shares = ()
     if sorted(shares) != [0.0] * (num_arms - 1) + [1.0]:
         what = "alpha = 0 or 1" if num_arms == 2 else "shares with one 1 and zeros"
-        raise CmmsError(f"Drake's Toppra baseline needs {what} (one arm carries), got {alpha!r}")
+        raise CmmsError(f"Drake's Toppra baseline needs {what} (one arm carries), got {plain(alpha)}")
     return shares.index(1.0)
 
 

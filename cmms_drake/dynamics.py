@@ -27,7 +27,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, plain
 from cmms_drake.continuation import ContinuationJointPath
 from cmms_drake.kinematics import GivenArmPath, PlanarArmPath, SystemJointPath
 from cmms_drake.model import build_plant
@@ -282,16 +282,16 @@ def check_corners(path, num_samples=CORNER_SAMPLES):
 def check_speed(sdot, s=None):
     """``sdot`` as a non-negative finite float, or the package's error."""
     if isinstance(sdot, bool):
-        raise CmmsError(f"path speed sdot must be a number, got {sdot!r}")
+        raise CmmsError(f"path speed sdot must be a number, got {plain(sdot)}")
     try:
         value = float(sdot)
     except (TypeError, ValueError):
-        raise CmmsError(f"path speed sdot must be a number, got {sdot!r}") from None
+        raise CmmsError(f"path speed sdot must be a number, got {plain(sdot)}") from None
     where = "" if s is None else f" at s = {s}"
     if not np.isfinite(value) or value < 0.0:
-        raise CmmsError(f"path speed sdot must be finite and >= 0{where}, got {sdot!r}")
+        raise CmmsError(f"path speed sdot must be finite and >= 0{where}, got {plain(sdot)}")
     if value > MAX_SPEED:
-        raise CmmsError(f"path speed sdot must be at most {MAX_SPEED:g} 1/s{where}, got {sdot!r}")
+        raise CmmsError(f"path speed sdot must be at most {MAX_SPEED:g} 1/s{where}, got {plain(sdot)}")
     return value
 
 

@@ -52,9 +52,19 @@ class SwitchingError(CmmsError):
         self.s = s
 
 
+def plain(value):
+    """``repr`` of a value for a message, numpy scalars and arrays as plain Python numbers."""
+    tolist = getattr(value, "tolist", None)
+    return repr(tolist() if callable(tolist) else value)
+
+
+#: The largest whole number the package takes for counts of gridpoints, refinements and samples.
+MAX_COUNT = 10 ** 6
+
+
 def check_count(value, minimum, message):
-    """``value`` as an int if it is a whole number (not a bool) >= ``minimum``, else
-    CmmsError(f"{message}, got {value!r}")."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise CmmsError(f"{message}, got {value!r}")
+    """``value`` as an int if it is a whole number (not a bool) in [``minimum``, :data:`MAX_COUNT`],
+    else CmmsError(f"{message}, got {value}")."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not minimum <= value <= MAX_COUNT:
+        raise CmmsError(f"{message} (at most {MAX_COUNT}), got {plain(value)}")
     return int(value)

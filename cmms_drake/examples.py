@@ -18,7 +18,7 @@ from pydrake.geometry import Box
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import SpatialInertia
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, plain
 from cmms_drake.model import ARM_URL
 from cmms_drake.path import StraightLinePath
 from cmms_drake.plane import plane_to_world
@@ -131,5 +131,5 @@ def _scaled(carried, mass):
     try:
         ratio = float(mass) / carried.mass
     except (TypeError, ValueError):
-        raise CmmsError(f"object_mass must be a number, got {mass!r}") from None
+        raise CmmsError(f"object_mass must be a number, got {plain(mass)}") from None
     return carried.inertia * ratio

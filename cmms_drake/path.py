@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, plain
 
 
 class PathPoint(NamedTuple):
@@ -34,13 +34,13 @@ class PathPoint(NamedTuple):
 def check_path_parameter(s):
     """``s`` as a float in [0, 1], or the package's error (bools and strings are not numbers)."""
     if isinstance(s, (bool, np.bool_, str, bytes)):
-        raise CmmsError(f"path parameter s must be a number, got {s!r}")
+        raise CmmsError(f"path parameter s must be a number, got {plain(s)}")
     try:
         value = float(s)
     except (TypeError, ValueError):
-        raise CmmsError(f"path parameter s must be a number, got {s!r}") from None
+        raise CmmsError(f"path parameter s must be a number, got {plain(s)}") from None
     if not np.isfinite(value) or not 0.0 <= value <= 1.0:
-        raise CmmsError(f"path parameter s must lie in [0, 1], got {s!r}")
+        raise CmmsError(f"path parameter s must lie in [0, 1], got {plain(s)}")
     return value
 
 

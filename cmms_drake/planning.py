@@ -13,7 +13,8 @@ from cmms_drake import old, simplex
 from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha
 from cmms_drake.system import as_system
 from cmms_drake.dynamics import check_speed
-from cmms_drake.errors import CmmsError, DiscretizationError, InfeasibleError, SwitchingError, check_count
+from cmms_drake.errors import (CmmsError, DiscretizationError, InfeasibleError, SwitchingError, check_count,
+                               plain)
 from cmms_drake.reachability import reachability
 from cmms_drake.stages import MAX_X, LppStage, SimplexStage, SplitStage
 from cmms_drake.switching import switching_integration
@@ -38,7 +39,7 @@ def check_gridpoints(num_gridpoints=None, gridpoints=None):
     except (TypeError, ValueError):
         raise CmmsError("gridpoints must be a sequence of numbers") from None
     if grid.ndim != 1 or grid.size < 2 or not np.all(np.isfinite(grid)):
-        raise CmmsError(f"gridpoints must be a 1-D sequence of at least 2 finite numbers, got {gridpoints!r}")
+        raise CmmsError(f"gridpoints must be a 1-D sequence of at least 2 finite numbers, got {plain(gridpoints)}")
     if grid[0] != 0.0 or grid[-1] != 1.0:
         raise CmmsError(f"gridpoints must run from s = 0 to s = 1, got {grid[0]} .. {grid[-1]}")
     bad = np.flatnonzero(np.diff(grid) <= 0)
@@ -187,6 +188,8 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
                 over = excess.stages_over(tolerance)
                 result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = np.maximum(
                     [result.torque_ratio, result.velocity_ratio, result.acceleration_ratio], excess.kind_ratios)
+        if not over.size and method == "lpp" and problem.system.contact == "rigid" and problem.internal_bounded:
+            over = result.unreadable_stages()  # the plan's own samples need admissible wrenches
         if not over.size:
             break
         if refinement == max_refinements:
@@ -209,9 +212,21 @@ def _problem(scenario, system, options):
     return problem
 
 
+#: The longest traversal plan() returns, s: beyond it the limits are taken for a mistake.
+MAX_TRAVERSAL_TIME = 1e6
+
+
 def _check_speeds(profile):
-    """Refuse profiles that reach the stages' cap on sdot^2 (:data:`~cmms_drake.stages.MAX_X`):
-    limits so loose that the path speed is unbounded for any practical purpose."""
+    """Refuse profiles that reach the stages' cap on sdot^2 (:data:`~cmms_drake.stages.MAX_X`),
+    limits so loose that the path speed is unbounded for any practical purpose, and profiles so
+    slow that the traversal takes longer than :data:`MAX_TRAVERSAL_TIME`."""
+    sdot = np.sqrt(np.maximum(profile.x, 0.0))
+    speeds = sdot[:-1] + sdot[1:]  # a stage at rest at both ends is the Plan's own error to report
+    with np.errstate(over="ignore"):
+        duration = np.sum(2.0 * np.diff(profile.gridpoints)[speeds > 0] / speeds[speeds > 0])
+    if not duration <= MAX_TRAVERSAL_TIME:
+        raise CmmsError(f"the traversal would take {duration:.3g} s (more than {MAX_TRAVERSAL_TIME:g} s): "
+                        "are the limits meant to be that small?")
     top = float(np.max(profile.x))
     if top >= 0.999 * MAX_X:
         i = int(np.argmax(profile.x))
@@ -238,7 +253,7 @@ def _check_tolerance(tolerance):
         return None
     if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float, np.floating, np.integer)) \
             or not 0.0 <= tolerance < np.inf:
-        raise CmmsError(f"torque_tolerance must be a finite number >= 0 (relative) or None, got {tolerance!r}")
+        raise CmmsError(f"torque_tolerance must be a finite number >= 0 (relative) or None, got {plain(tolerance)}")
     return float(tolerance)
 
 

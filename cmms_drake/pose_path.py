@@ -23,7 +23,7 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose, PiecewiseQuaternionSlerp
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, plain
 from cmms_drake.path import ObjectPath, check_path_parameter, checked_path_points
 from cmms_drake.plane import PLANE_NORMAL, plane_vector_to_world
 
@@ -107,7 +107,7 @@ class LinearPosePath(PosePath):
         self.axis = axis / np.linalg.norm(axis)
         self.angle = float(angle)
         if not np.isfinite(self.angle):
-            raise CmmsError(f"the rotation angle must be finite, got {angle!r}")
+            raise CmmsError(f"the rotation angle must be finite, got {plain(angle)}")
 
     def evaluate_many(self, s):
         s = np.asarray(s, dtype=float)
@@ -330,7 +330,7 @@ def _vector(name, value):
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise CmmsError(f"{name} must be 3 numbers, got {value!r}") from None
+        raise CmmsError(f"{name} must be 3 numbers, got {plain(value)}") from None
     if array.shape != (3,) or not np.all(np.isfinite(array)):
-        raise CmmsError(f"{name} must be 3 finite numbers, got {value!r}")
+        raise CmmsError(f"{name} must be 3 finite numbers, got {plain(value)}")
     return array

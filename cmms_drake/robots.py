@@ -29,9 +29,9 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import WeldJoint
+from pydrake.multibody.tree import ModelInstanceIndex, WeldJoint
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, plain
 
 logger = logging.getLogger("cmms_drake")
 
@@ -109,15 +109,32 @@ def load_arm(plant, model, name, base_pose, package_paths=None, base_frame=None)
             joint as no joint: its child is free).
     """
     if not isinstance(base_pose, RigidTransform):
-        raise CmmsError(f"arm {name!r}: base_pose must be a RigidTransform, got {base_pose!r}")
+        raise CmmsError(f"arm {name!r}: base_pose must be a RigidTransform, got {plain(base_pose)}")
     if plant.HasModelInstanceNamed(name):
         raise CmmsError(f"arm {name!r}: the plant already has a model instance named {name!r}")
+    if callable(model):
+        return _added(plant, model, name, base_pose, base_frame)
     scratch = MultibodyPlant(0.0)  # the Parser does not keep its plant alive
     parser = _parser(scratch, name, package_paths)
     path = _model_path(parser.package_map(), model, name)
     text = _compatible_text(path, parser.package_map(), name) if plant.geometry_source_is_registered() else None
     _attach(parser, path, text, name, base_pose, base_frame)  # a dry run: its errors leave `plant` untouched
     return _attach(_parser(plant, name, package_paths), path, text, name, base_pose, base_frame)
+
+
+def _added(plant, add, name, base_pose, base_frame):
+    """An arm that a user's function adds to ``plant`` (``add(plant) -> ModelInstanceIndex``)."""
+    try:
+        instance = add(plant)
+    except CmmsError:
+        raise
+    except Exception as error:  # the user's code: its failure is named, with its cause
+        raise CmmsError(f"arm {name!r}: its model function failed: {type(error).__name__}: {error}") from error
+    if not isinstance(instance, ModelInstanceIndex) or not plant.HasModelInstanceNamed(
+            plant.GetModelInstanceName(instance)):
+        raise CmmsError(f"arm {name!r}: its model function must return the ModelInstanceIndex it added, "
+                        f"got {plain(instance)}")
+    return place_arm(plant, instance, name, base_pose, base_frame)
 
 
 def arm_joints(plant, instance):
@@ -199,7 +216,7 @@ def _parser(plant, name, package_paths):
 def _model_path(packages, model, name):
     """The file of ``model`` (a path or a package:// URL), which must exist."""
     if not isinstance(model, str) or not model:
-        raise CmmsError(f"arm {name!r}: the model must be a file path or package:// URL, got {model!r}")
+        raise CmmsError(f"arm {name!r}: the model must be a file path or package:// URL, got {plain(model)}")
     try:
         path = packages.ResolveUrl(model) if "://" in model else os.path.abspath(model)
     except RuntimeError as error:
@@ -221,6 +238,13 @@ def _attach(parser, path, text, name, base_pose, base_frame):
     if len(instances) != 1:
         raise CmmsError(f"arm {name!r}: its model {path!r} gives {len(instances)} models, not one")
     (instance,) = instances
+    return place_arm(plant, instance, name, base_pose, base_frame)
+
+
+def place_arm(plant, instance, name, base_pose, base_frame=None):
+    """Name a model instance of ``plant`` (not yet finalized) ``name`` and weld its base to the
+    world at ``base_pose``, replacing a weld of its own to the world; returns ``instance``.
+    ``base_frame`` as for :func:`load_arm`."""
     plant.RenameModelInstance(instance, name)
     welded = _remove_world_welds(plant, instance, name)
     frame = _base_frame(plant, instance, name, base_frame, welded)

@@ -14,7 +14,7 @@ import numpy as np
 from pydrake.geometry import Box
 from pydrake.multibody.tree import SpatialInertia
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, plain
 from cmms_drake.model import ARM_URL
 from cmms_drake.path import StraightLinePath
 from cmms_drake.plane import PLANE_NORMAL, plane_to_world, plane_vector_to_world
@@ -106,7 +106,11 @@ def _system(scenario):
                                  else tuple(scenario.acceleration_limits[k])))
         for k, offset in enumerate(((-half, 0.0), (half, 0.0))))
     d, t = scenario.grasp_separation, scenario.object_thickness
-    inertia = SpatialInertia.SolidBoxWithMass(scenario.object_mass, d, t, t)
+    try:
+        inertia = SpatialInertia.SolidBoxWithMass(scenario.object_mass, d, t, t)
+    except RuntimeError:  # an overflowing size or mass
+        raise CmmsError(f"the bar of {scenario.object_mass:g} kg, {d:g} x {t:g} x {t:g} m has no finite, "
+                        "valid inertia: check object_mass, grasp_separation and object_thickness") from None
     bar = CarriedObject(scenario.object_mass, inertia, geometry=Box(d, t, t), color=BAR_COLOR, name="bar")
     return CooperativeSystem(arms, bar, StraightLinePath(scenario.path_start, scenario.path_end),
                              internal_force_limits=scenario_internal_bounds(scenario),
@@ -179,13 +183,16 @@ def _freeze(value):
 
 
 def _finite_array(name, value, shape):
-    entries = np.array(value, dtype=object).ravel() if np.ndim(value) else [value]
+    try:
+        entries = np.array(value, dtype=object).ravel() if np.ndim(value) else [value]
+    except ValueError:  # ragged nesting
+        raise CmmsError(f"scenario {name} must be numbers of shape {shape}, got {plain(value)}") from None
     if any(isinstance(v, (bool, np.bool_, str, bytes)) for v in entries):
-        raise CmmsError(f"scenario {name} must be numbers of shape {shape} (not bools or strings), got {value!r}")
+        raise CmmsError(f"scenario {name} must be numbers of shape {shape} (not bools or strings), got {plain(value)}")
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise CmmsError(f"scenario {name} must be numbers of shape {shape}, got {value!r}") from None
+        raise CmmsError(f"scenario {name} must be numbers of shape {shape}, got {plain(value)}") from None
     if array.shape != shape:
         raise CmmsError(f"scenario {name} must have shape {shape}, got {array.shape}")
     if not np.all(np.isfinite(array)):
@@ -210,8 +217,10 @@ def _validate(scenario):
         value = _finite_array(name, getattr(scenario, name), ())
         if value <= 0:
             raise CmmsError(f"scenario {name} must be positive, got {float(value)}")
-    if tuple(scenario.elbow_signs) not in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
-        raise CmmsError(f"scenario elbow_signs must be two of +1/-1, got {scenario.elbow_signs!r}")
+    signs = scenario.elbow_signs
+    if not isinstance(signs, tuple) or len(signs) != 2 or any(isinstance(v, (bool, np.bool_)) for v in signs) \
+            or signs not in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+        raise CmmsError(f"scenario elbow_signs must be two of +1/-1, got {plain(scenario.elbow_signs)}")
     if scenario.internal_force_limits is not None:
         limits = _finite_array("internal_force_limits", scenario.internal_force_limits, (2,))
         if np.any(limits < 0):
@@ -224,6 +233,6 @@ def _validate(scenario):
                 raise CmmsError(f"{name} of arm {arm + 1} joint {joint + 1} is {limits[arm, joint]}; "
                                 "limits must be positive (None: unbounded)")
     if scenario.contact not in CONTACT_TYPES:
-        raise CmmsError(f"scenario contact must be one of {CONTACT_TYPES}, got {scenario.contact!r}")
+        raise CmmsError(f"scenario contact must be one of {CONTACT_TYPES}, got {plain(scenario.contact)}")
     if np.allclose(scenario.path_start, scenario.path_end):
         raise CmmsError(f"path_start and path_end coincide at {scenario.path_start}: the path has no length")

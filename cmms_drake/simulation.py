@@ -22,7 +22,7 @@ from pydrake.systems.controllers import PidController
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, MatrixGain, Saturation, VectorLogSink
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, plain
 from cmms_drake.model import add_cmms_model
 from cmms_drake.system import as_system
 from cmms_drake.systems import CmmsPlanner
@@ -33,6 +33,8 @@ DEFAULT_KD = 40.0
 DEFAULT_TIME_STEP = 1e-3
 #: Rest held after the plan ends, s.
 DEFAULT_HOLD = 0.2
+#: The longest rest simulate() holds after the plan, s.
+MAX_HOLD = 100.0
 
 
 class Simulation(NamedTuple):
@@ -94,7 +96,7 @@ def build_simulation(scenario, plan, time_step=DEFAULT_TIME_STEP, pd=True, kp=DE
         meshcat: a ``Meshcat`` to visualize in, or None for no visualizer.
     """
     if time_step <= 0 or not np.isfinite(time_step):
-        raise CmmsError(f"time_step must be a positive number of seconds, got {time_step!r}")
+        raise CmmsError(f"time_step must be a positive number of seconds, got {plain(time_step)}")
     system = as_system(scenario)
     if as_system(plan.scenario) is not system:
         raise CmmsError("build_simulation was given a plan of another system than its own")
@@ -213,18 +215,20 @@ def _check_simulation(plan, html_path, hold, options):
     from cmms_drake.trajectories import Plan
     if not isinstance(plan, Plan):
         raise CmmsError(f"simulate needs a cmms_drake Plan, got {type(plan).__name__}")
-    if not _is_number(hold) or not 0.0 <= hold < np.inf:
-        raise CmmsError(f"hold must be >= 0 s (and finite), got {hold!r}")
+    if not _is_number(hold) or not 0.0 <= hold <= MAX_HOLD:
+        raise CmmsError(f"hold must be >= 0 s and at most {MAX_HOLD:g} s, got {plain(hold)}")
+    if not isinstance(options.get("pd", True), (bool, np.bool_)):
+        raise CmmsError(f"pd must be True (joint PD on the planned state) or False, got {plain(options['pd'])}")
     unknown = sorted(set(options) - {"time_step", "pd", "kp", "kd"})
     if unknown:
         raise CmmsError(f"unknown simulate option(s) {unknown}; accepted: ['kd', 'kp', 'pd', 'time_step']")
     time_step = options.get("time_step", DEFAULT_TIME_STEP)
     if not _is_number(time_step) or not 0.0 < time_step < np.inf:
-        raise CmmsError(f"time_step must be a positive number of seconds, got {time_step!r}")
+        raise CmmsError(f"time_step must be a positive number of seconds, got {plain(time_step)}")
     for name in ("kp", "kd"):
         gain = options.get(name, 0.0)
         if not _is_number(gain) or not 0.0 <= gain < np.inf:
-            raise CmmsError(f"{name} must be a finite gain >= 0, got {gain!r}")
+            raise CmmsError(f"{name} must be a finite gain >= 0, got {plain(gain)}")
     if options.get("time_step", DEFAULT_TIME_STEP) > 0.1 * plan.traversal_time:
         raise CmmsError(f"time_step {options['time_step']:g} s is too coarse for a {plan.traversal_time:.3g} s "
                         "plan: it needs at least 10 steps (time_step <= 0.1 x traversal time)")
@@ -232,7 +236,7 @@ def _check_simulation(plan, html_path, hold, options):
         if not isinstance(html_path, (str, os.PathLike)):
             raise CmmsError(f"html_path must be a file path, got {type(html_path).__name__}")
         folder = os.path.dirname(os.path.abspath(html_path))
-        if os.path.isdir(html_path) or not os.path.isdir(folder):
+        if not os.fspath(html_path) or os.path.isdir(html_path) or not os.path.isdir(folder):
             raise CmmsError(f"html_path {os.fspath(html_path)!r} must name a file in an existing folder")
 
 

@@ -23,7 +23,7 @@ import sys
 import time
 
 from cmms_drake import examples
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, plain
 from cmms_drake.sweeps import DEFAULT_METHODS, RESULT_COLUMNS, sweep
 from cmms_drake.system import as_system
 
@@ -106,7 +106,7 @@ def read_grid(path, entries):
     for entry in entries:
         name, equals, values = entry.partition("=")
         if not equals or not name.strip():
-            raise CmmsError(f"--grid takes NAME=VALUES, got {entry!r}")
+            raise CmmsError(f"--grid takes NAME=VALUES, got {plain(entry)}")
         grid[name.strip()] = parse_values(values)
     if not entries and path is None:
         raise CmmsError("give the grid: --grid NAME=VALUES (repeatable) or --grid-file FILE")

@@ -48,7 +48,7 @@ from tqdm import tqdm
 
 from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha
 from cmms_drake.dynamics import check_speed
-from cmms_drake.errors import CmmsError, check_count
+from cmms_drake.errors import CmmsError, check_count, plain
 from cmms_drake.planning import DISCRETIZATIONS, INTEGRATORS, _check_tolerance, check_gridpoints, plan
 from cmms_drake.scenario import paper_scenario
 from cmms_drake.system import as_system
@@ -194,7 +194,7 @@ def _check_methods(methods):
     methods = tuple(methods)
     unknown = [m for m in methods if m not in METHODS]
     if not methods or unknown or len(set(methods)) < len(methods):
-        raise CmmsError(f"sweep methods must be distinct ones of {METHODS}, got {methods!r}")
+        raise CmmsError(f"sweep methods must be distinct ones of {METHODS}, got {plain(methods)}")
     return methods
 
 
@@ -220,7 +220,7 @@ def _grid_points(grid):
     if isinstance(grid, Mapping):
         for name in grid:
             if not isinstance(name, str):
-                raise CmmsError(f"sweep grid names must be override names (strings), got {name!r}")
+                raise CmmsError(f"sweep grid names must be override names (strings), got {plain(name)}")
         values = [_values(name, grid[name]) for name in grid]
         return [dict(zip(grid, combination)) for combination in itertools.product(*values)]
     points = list(grid) if isinstance(grid, (list, tuple)) else None
@@ -233,7 +233,7 @@ def _grid_points(grid):
 def _values(name, values):
     if isinstance(values, (str, bytes, Mapping)) or not isinstance(values, (list, tuple, range, np.ndarray)):
         raise CmmsError(f"sweep grid values of {name!r} must be a sequence (list, tuple, range, array) of "
-                        f"values, got {values!r}")
+                        f"values, got {plain(values)}")
     if len(values) == 0:
         raise CmmsError(f"sweep grid values of {name!r} are empty: give at least one value")
     return [_frozen(value) for value in values]
@@ -320,7 +320,7 @@ def _executor(executor, num_points):
         yield executor, max(1, sum(executor.nthreads().values()))
     else:
         raise CmmsError(f"sweep executor must be None, a number of processes, 'serial', a concurrent.futures."
-                        f"Executor or a dask.distributed.Client, got {executor!r}")
+                        f"Executor or a dask.distributed.Client, got {plain(executor)}")
 
 
 def _pool_context():

@@ -25,7 +25,7 @@ from pydrake.geometry import Shape
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import SpatialInertia, UnitInertia
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, plain
 from cmms_drake.pose_path import PosePath, as_pose_path
 from cmms_drake.path import ObjectPath
 
@@ -41,7 +41,10 @@ class Arm:
     """One arm of a cooperative system.
 
     Attributes:
-        model: the arm's model: an SDF or URDF file path or a ``package://`` URL.
+        model: the arm's model: an SDF or URDF file path or a ``package://`` URL, or a
+            function ``add(plant) -> ModelInstanceIndex`` that adds the arm to a plant not yet
+            finalized (for arms built in code; it is called for every plant the package builds:
+            planning, welded baselines, simulation).
         grasp: X_EO, the object frame's pose in the end-effector frame at the grasp
             (``RigidTransform``).
         end_effector_frame: name of the frame E in the model that holds the object.
@@ -79,16 +82,17 @@ class Arm:
     joint_path: object = None
 
     def __post_init__(self):
-        if not isinstance(self.model, str) or not self.model:
-            raise CmmsError(f"Arm model must be a file path or package:// URL string, got {self.model!r}")
+        if not (isinstance(self.model, str) and self.model) and not callable(self.model):
+            raise CmmsError("Arm model must be a file path or package:// URL string, or a function "
+                            f"add(plant) -> ModelInstanceIndex, got {plain(self.model)}")
         for name in ("grasp", "base_pose"):
             if not isinstance(getattr(self, name), RigidTransform):
                 raise CmmsError(f"Arm {name} must be a pydrake RigidTransform, got "
                                 f"{type(getattr(self, name)).__name__}")
         if not isinstance(self.end_effector_frame, str):
-            raise CmmsError(f"Arm end_effector_frame must be a frame name, got {self.end_effector_frame!r}")
+            raise CmmsError(f"Arm end_effector_frame must be a frame name, got {plain(self.end_effector_frame)}")
         if self.planar_elbow_sign not in (None, 1, -1) or isinstance(self.planar_elbow_sign, bool):
-            raise CmmsError(f"Arm planar_elbow_sign must be +1, -1 or None, got {self.planar_elbow_sign!r}")
+            raise CmmsError(f"Arm planar_elbow_sign must be +1, -1 or None, got {plain(self.planar_elbow_sign)}")
         paths = dict(self.package_paths)
         object.__setattr__(self, "package_paths", tuple(sorted(paths.items())))
         if self.nominal_positions is not None:
@@ -144,9 +148,15 @@ class CarriedObject:
             if inertia.size != 9:
                 raise CmmsError(f"object inertia must be a 3 x 3 matrix, got {inertia.size} numbers")
             inertia = inertia.reshape(3, 3)
+        if not np.all(np.isfinite(inertia)):
+            raise CmmsError(f"object inertia must be finite, got {inertia.tolist()}")
         if not np.allclose(inertia, inertia.T) or np.any(np.linalg.eigvalsh(0.5 * (inertia + inertia.T)) < 0):
             raise CmmsError("object inertia must be symmetric positive semi-definite")
         object.__setattr__(self, "inertia", inertia)
+        try:
+            self.spatial_inertia()
+        except RuntimeError as error:  # Drake's own test: the triangle inequality of the moments
+            raise CmmsError(f"object inertia is not physically valid: {str(error).splitlines()[0]}") from None
         if self.geometry is not None and not isinstance(self.geometry, Shape):
             raise CmmsError(f"object geometry must be a pydrake Shape or None, got {type(self.geometry).__name__}")
 
@@ -208,7 +218,7 @@ class CooperativeSystem:
         if self.internal_force_limits is not None:
             object.__setattr__(self, "internal_force_limits", check_internal_bounds(self.internal_force_limits, K))
         if self.contact not in CONTACT_TYPES:
-            raise CmmsError(f"contact must be one of {CONTACT_TYPES}, got {self.contact!r}")
+            raise CmmsError(f"contact must be one of {CONTACT_TYPES}, got {plain(self.contact)}")
         object.__setattr__(self, "gravity", tuple(_array("gravity", self.gravity, (3,))))
 
     @property
@@ -260,7 +270,7 @@ def as_system(system):
 
 def _number(name, value):
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise CmmsError(f"{name} must be a number, got {value!r}")
+        raise CmmsError(f"{name} must be a number, got {plain(value)}")
     value = float(value)
     if not np.isfinite(value):
         raise CmmsError(f"{name} must be finite, got {value}")
@@ -270,14 +280,14 @@ def _number(name, value):
 def _numbers(name, values, allow_inf=False, allow_none=False):
     """``values`` as a list of floats: no bools, strings or NaN (inf and None only where allowed)."""
     if isinstance(values, (str, bytes)) or not np.iterable(values):
-        raise CmmsError(f"{name} must be a sequence of numbers, got {values!r}")
+        raise CmmsError(f"{name} must be a sequence of numbers, got {plain(values)}")
     result = []
     for k, value in enumerate(values):
         if value is None and allow_none:
             result.append(np.inf)
             continue
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise CmmsError(f"{name} entry {k + 1} must be a number, got {value!r}")
+            raise CmmsError(f"{name} entry {k + 1} must be a number, got {plain(value)}")
         value = float(value)
         if np.isnan(value) or (np.isinf(value) and not allow_inf):
             raise CmmsError(f"{name} entry {k + 1} must be finite, got {value}")

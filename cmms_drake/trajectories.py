@@ -181,11 +181,35 @@ class Plan:
         with self.problem.lock:
             return self._sample_dynamics()
 
+    @functools.cached_property
+    def _sample_wrenches(self):
+        """The coefficients at the plan's samples and the wrenches (K, 6) there, None at samples
+        where no wrenches within the force constraints move the object as planned."""
+        times, s, sdot, u, stage = self._samples
+        with self.problem.lock:
+            coefficients = self.problem.dynamics.evaluate_many(s)
+            wrenches = []
+            for c, sd, uu, k in zip(coefficients, sdot, u, stage):
+                try:
+                    wrenches.append(self.wrenches_at(c, sd, uu, k))
+                except NoWrenchesError:
+                    wrenches.append(None)
+        return coefficients, wrenches
+
+    def unreadable_stages(self):
+        """The stages (N,) at whose samples no wrenches within the force constraints move the
+        object as planned (between gridpoints, where the stages hold nothing): plan() halves them."""
+        _, wrenches = self._sample_wrenches
+        return np.unique(self._samples[4][[k for k, F in enumerate(wrenches) if F is None]])
+
     def _sample_dynamics(self):
         times, s, sdot, u, stage = self._samples
-        coefficients = self.problem.dynamics.evaluate_many(s)
-        wrenches = np.array([self.wrenches_at(c, sd, uu, k) for c, sd, uu, k in
-                             zip(coefficients, sdot, u, stage)])
+        coefficients, wrenches = self._sample_wrenches
+        missing = [k for k, F in enumerate(wrenches) if F is None]
+        if missing:
+            raise NoWrenchesError(f"no wrenches within the force limits move the object as planned "
+                                  f"at s = {s[missing[0]]:.6g}")
+        wrenches = np.array(wrenches)
         torques = np.array([c.arm_torques(sd, uu, w) for c, sd, uu, w in
                             zip(coefficients, sdot, u, wrenches)])
         q = np.array([c.q for c in coefficients])
@@ -215,8 +239,8 @@ class Plan:
         if F is None:
             found = self.problem.torque_ratio_program().ratio(coefficients, sdot ** 2, sddot)
             if found is None:
-                raise CmmsError(f"no wrenches within the force limits move the object as planned "
-                                f"at s = {coefficients.s:.6g}")
+                raise NoWrenchesError(f"no wrenches within the force limits move the object as planned "
+                                      f"at s = {coefficients.s:.6g}")
             F = found[2]
         if self.system.contact != "rigid":
             return F  # point contacts: forces at the grasps, held to B F = P by the LP itself
@@ -259,6 +283,10 @@ class Plan:
             return None
         stage = int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.sddot.size - 1))
         return self.load_shares[stage]
+
+
+class NoWrenchesError(CmmsError):
+    """No wrenches within the force constraints move the object as a plan has it (names s)."""
 
 
 def _hermite(times, values, rates):

@@ -140,3 +140,22 @@ def test_a_given_joint_path_must_hold_the_grasp():
     wrong_rows = dataclasses.replace(system.arms[0], joint_path=PiecewisePolynomial(np.zeros((2, 1))))
     with pytest.raises(CmmsError, match="arm 1: joint_path must be a Drake Trajectory of 3 rows"):
         cmms_drake.CmmsProblem(system.replace(arms=(wrong_rows, system.arms[1])))
+
+
+def test_an_arm_may_come_from_a_function_that_adds_it():
+    from pydrake.multibody.parsing import Parser
+    from cmms_drake.model import ARM_URL, add_package_path
+
+    def add(plant):
+        parser = Parser(plant, "built")
+        add_package_path(parser)
+        (instance,) = parser.AddModels(url=ARM_URL)
+        return instance
+
+    system = cmms_drake.paper_scenario("5.1").to_system()
+    arms = (dataclasses.replace(system.arms[0], model=add), system.arms[1])
+    built = plan(system.replace(arms=arms), "old", num_gridpoints=40)
+    assert built.traversal_time == pytest.approx(plan(system, "old", num_gridpoints=40).traversal_time, rel=1e-12)
+    broken = (dataclasses.replace(system.arms[0], model=lambda plant: 3), system.arms[1])
+    with pytest.raises(CmmsError, match="must return the ModelInstanceIndex"):
+        cmms_drake.CmmsProblem(system.replace(arms=broken))
