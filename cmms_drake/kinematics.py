@@ -18,8 +18,10 @@ from cmms_drake.errors import CmmsError, UnreachableError
 from cmms_drake.path import checked_path_points
 
 _TURN = np.array([[0.0, -1.0], [1.0, 0.0]])  # +90 deg rotation in the plane
-#: |sin q2| below this is a stretched or folded elbow: the task Jacobian is singular.
-SINGULAR_SIN_Q2 = 1e-6
+#: |sin q2| below this is too close to a stretched or folded elbow: the joint rates would be over
+#: 3e3 times the task's, and plans there pass the torque limits between any samples (a path ending
+#: 1e-8 m short of full stretch, |sin q2| = 2e-4, came back 1.1 to 1e6 times over them).
+SINGULAR_SIN_Q2 = 3e-4
 
 
 class ArmGeometry(NamedTuple):
@@ -143,8 +145,11 @@ class PlanarArmPath:
         self.path, self.geometry, self.elbow_sign, self.arm = path, geometry, elbow_sign, arm
         self.offset, self.tip_angle = planar_grasp(grasp, arm)
         self._s = np.linspace(0.0, 1.0, self.REFERENCE_SAMPLES)
-        self._reference = np.unwrap(self._raw(self._s)[0], axis=0)  # names the first unreachable sample
-        self._check_singularities()
+        margin = self._stretch(self._s)
+        if np.any(margin < 0.0):
+            self._raw(self._s)  # raises, naming the first unreachable sample
+        self._check_singularities(margin)
+        self._reference = np.unwrap(self._raw(self._s)[0], axis=0)
 
     def _task(self, s):
         return grasp_task(checked_path_points(self.path.planar, s), self.offset, self.tip_angle)
@@ -164,18 +169,19 @@ class PlanarArmPath:
         x = self._task(np.atleast_1d(s))[0]
         return 1.0 - elbow_cosine(self.geometry, x) ** 2
 
-    def _check_singularities(self):
-        """The least sin^2 q2 near every local minimum of the samples, by golden-section search."""
-        margin = self._stretch(self._s)
+    def _check_singularities(self, margin):
+        """The least sin^2 q2 near every local minimum of the samples' ``margin``, by golden-section
+        search: below :data:`SINGULAR_SIN_Q2` squared it is an UnreachableError."""
         minima = np.flatnonzero((margin[1:-1] <= margin[:-2]) & (margin[1:-1] <= margin[2:])) + 1
         for k in np.concatenate([[0, len(margin) - 1], minima]):
             low, high = self._s[max(k - 1, 0)], self._s[min(k + 1, len(margin) - 1)]
             s, value = _golden_minimum(lambda v: float(self._stretch(v)[0]), low, high)
             if value < SINGULAR_SIN_Q2 ** 2:
-                why = "leaves its reach" if value < 0 else "folds or stretches (sin q2 = 0)"
+                why = ("leaves its reach" if value < 0 else "folds or stretches (sin q2 = 0)" if value < 1e-18
+                       else f"comes within |sin q2| = {np.sqrt(value):.3g} of a fold or full stretch")
                 raise UnreachableError(
-                    f"{self.arm} {why} at s = {s:.6g}, between the path's samples (sin^2 q2 = {value:.3g}; "
-                    f"its elbow branch is fixed by planar_elbow_sign)")
+                    f"{self.arm} {why} at s = {s:.6g} (sin^2 q2 = {value:.3g}; the planner needs |sin q2| >= "
+                    f"{SINGULAR_SIN_Q2:g}; its elbow branch is fixed by planar_elbow_sign)")
 
 
 def elbow_cosine(geometry, x):

@@ -169,6 +169,7 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
             profile, switching_points, steps = _profile(
                 problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end)
         except InfeasibleError as error:
+            _check_verdict(problem, method, gridpoints, alpha, x_start, x_end, error)
             raise first_infeasible(problem, method, gridpoints, alpha) or error
         except SwitchingError:
             _raise_if_infeasible(problem, method, gridpoints, alpha, x_start, x_end)
@@ -238,6 +239,21 @@ def _check_speeds(profile):
 def _reported_alpha(shares):
     """A split as the planner passes it on: arm 1's share for two arms, else the K shares."""
     return shares[0] if len(shares) == 2 else shares
+
+
+def _check_verdict(problem, method, gridpoints, alpha, x_start, x_end, error):
+    """Where LPP finds a path infeasible, OLD (a restriction of LPP's wrenches, without
+    internal-force bounds) must too: if it plans the path, the LPs lost precision (near a
+    singularity, for one), and LPP's verdict is not given as the path's."""
+    if method != "lpp" or alpha is not None or problem.internal_bounded or problem.system.contact != "rigid":
+        return
+    try:
+        _profile(problem, "old", "reachability", gridpoints, "interpolation", None, x_start, x_end)
+    except CmmsError:
+        return
+    raise CmmsError(f"LPP's linear programs find no traversal ({error}), but OLD, which restricts LPP's "
+                    "wrenches, finds one: the LPs lost precision (are the arms near a singularity?); plan "
+                    "with method='old', or keep the path farther from the singular configuration") from error
 
 
 def _raise_if_infeasible(problem, method, gridpoints, alpha, x_start, x_end):

@@ -1,6 +1,7 @@
 """The planner's promise: continuous joint paths, singularities found between samples, threads,
 and bad input as the package's error."""
 
+import re
 import threading
 
 import numpy as np
@@ -42,7 +43,7 @@ def test_a_fold_between_samples_is_found_at_its_s():
     scenario, s_fold = fold_path()
     with pytest.raises(UnreachableError, match=r"arm 1 folds or stretches .* at s = ([0-9.]+)") as error:
         cmms_drake.CmmsProblem(scenario)
-    s = float(str(error.value).split("at s = ")[1].split(",")[0])
+    s = float(re.search(r"at s = ([0-9.e+-]+)", str(error.value)).group(1))
     assert s == pytest.approx(s_fold, abs=1e-6)
 
 
@@ -191,3 +192,29 @@ def test_limits_so_loose_that_speeds_leave_the_cap_are_refused_alike(method):
 def test_huge_speeds_are_refused_not_overflowed():
     with pytest.raises(CmmsError, match="path speed sdot must be at most 1e\\+100"):
         cmms_drake.acceleration_bounds(cmms_drake.paper_scenario("5.1"), 0.5, 1e200)
+
+
+@pytest.mark.parametrize("short", [1e-8, 1e-12])
+def test_paths_ending_just_short_of_full_stretch_are_refused_with_how_close(short):
+    scenario = cmms_drake.paper_scenario("5.1", base_positions=((0.3, 0.6), (0.7, 0.0)), path_start=(0.5, 1.5),
+                                         path_end=(0.5, 2.0 - short))
+    for method in ("lpp", "old"):
+        with pytest.raises(UnreachableError, match=r"arm 2 comes within \|sin q2\| = .* of a fold or full stretch"):
+            plan(scenario, method, num_gridpoints=40)
+
+
+def test_where_old_plans_lpp_does_not_call_the_path_infeasible():
+    # 1e-6 m short of arm 2's full stretch: OLD plans it; LPP either plans it too or says its LPs
+    # lost precision, never that the path cannot be traversed.
+    scenario = cmms_drake.paper_scenario("5.1", base_positions=((0.3, 0.6), (0.7, 0.0)), path_start=(0.5, 1.5),
+                                         path_end=(0.5, 2.0 - 1e-6))
+    old = plan(scenario, "old", num_gridpoints=60)
+    assert check_plan(old, 10).torque_ratio <= 1.01
+    try:
+        lpp = plan(scenario, "lpp", num_gridpoints=60)
+    except cmms_drake.InfeasibleError:
+        pytest.fail("LPP called a path infeasible that OLD, its restriction, plans")
+    except CmmsError as error:
+        assert "lost precision" in str(error)
+    else:
+        assert lpp.traversal_time <= old.traversal_time * (1 + 1e-6)
