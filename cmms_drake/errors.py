@@ -65,6 +65,8 @@ MAX_COUNT = 10 ** 6
 def check_count(value, minimum, message):
     """``value`` as an int if it is a whole number (not a bool) in [``minimum``, :data:`MAX_COUNT`],
     else CmmsError(f"{message}, got {value}")."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not minimum <= value <= MAX_COUNT:
-        raise CmmsError(f"{message} (at most {MAX_COUNT}), got {plain(value)}")
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise CmmsError(f"{message}, got {plain(value)}")
+    if value > MAX_COUNT:
+        raise CmmsError(f"{message} and at most {MAX_COUNT}, got {plain(value)}")
     return int(value)
