@@ -125,7 +125,7 @@ def add_cmms_model(plant, system, weld_object_to=None):
     for k, arm in enumerate(system.arms):
         instance = load_arm(plant, arm.model, arm.label(k).replace(" ", ""), arm.base_pose,
                             package_paths={"cmms_drake": models_directory(), **dict(arm.package_paths)},
-                            base_frame=arm.base_frame)
+                            base_frame=arm.base_frame, trial=False)
         if not plant.HasFrameNamed(arm.end_effector_frame, instance):
             raise CmmsError(f"{arm.label(k)} has no frame named {arm.end_effector_frame!r} "
                             f"(its model {arm.model})")

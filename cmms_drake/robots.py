@@ -83,7 +83,7 @@ def ur5_package_paths():
     return {EXAMPLE_ROBOT_DATA: example_robot_data_directory()}
 
 
-def load_arm(plant, model, name, base_pose, package_paths=None, base_frame=None):
+def load_arm(plant, model, name, base_pose, package_paths=None, base_frame=None, trial=True):
     """Parse one arm into ``plant`` (not yet finalized) and weld its base to the world.
 
     Args:
@@ -95,6 +95,8 @@ def load_arm(plant, model, name, base_pose, package_paths=None, base_frame=None)
         base_frame: name of the model's frame welded at ``base_pose``. Default: the body
             the model welds to the world itself (that weld is removed), else the model's
             root body (the one that is no joint's child).
+        trial: parse into a scratch plant first, so that bad input leaves ``plant``
+            untouched (False: parse once, for a plant that is discarded on error anyway).
 
     Returns:
         The arm's ModelInstanceIndex. With a SceneGraph, meshes Drake cannot use are
@@ -118,7 +120,8 @@ def load_arm(plant, model, name, base_pose, package_paths=None, base_frame=None)
     parser = _parser(scratch, name, package_paths)
     path = _model_path(parser.package_map(), model, name)
     text = _compatible_text(path, parser.package_map(), name) if plant.geometry_source_is_registered() else None
-    _attach(parser, path, text, name, base_pose, base_frame)  # a dry run: its errors leave `plant` untouched
+    if trial:
+        _attach(parser, path, text, name, base_pose, base_frame)  # a dry run: its errors leave `plant` untouched
     return _attach(_parser(plant, name, package_paths), path, text, name, base_pose, base_frame)
 
 
