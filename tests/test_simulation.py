@@ -53,19 +53,20 @@ def render(html, tmp_path):
             pytest.fail(".ci/run installs chromium; it is missing")
         pytest.skip("Debian's chromium is not installed (apt-get install chromium)")
     shot = tmp_path / "shot.png"
-    # On a loaded machine a headless Chromium now and then stalls on its virtual-time budget
-    # (seen twice in ~20 renders of the 20 MB UR5 recording); a fresh profile renders it.
-    for attempt in range(3):
+    # A wall-clock wait (--timeout), not --virtual-time-budget: with the 20 MB UR5 recording (its
+    # meshes) the virtual-time budget stalled in 2 of 4 renders, the wall-clock wait in none of 4.
+    waits = ["--timeout=20000"] * 3
+    for attempt, wait in enumerate(waits):
         try:
             subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
                             "--use-angle=swiftshader", "--disable-background-networking",
                             "--disable-component-update", "--no-first-run",
-                            f"--user-data-dir={tmp_path / f'profile{attempt}'}", "--virtual-time-budget=5000",
+                            f"--user-data-dir={tmp_path / f'profile{attempt}'}", wait,
                             "--window-size=800,600", f"--screenshot={shot}", html.as_uri()],
-                           check=True, capture_output=True, timeout=90)
+                           check=True, capture_output=True, timeout=60)
             break
         except subprocess.TimeoutExpired:
-            if attempt == 2:
+            if attempt == len(waits) - 1:
                 raise
     return matplotlib.image.imread(shot)[..., :3]
 
