@@ -16,32 +16,26 @@ Machines are shared and noisy: read the ratios, not the times.
 """
 
 import argparse
-import statistics
 import time
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from cmms_drake import (CmmsProblem, DynamicsCoefficients, MissingExtraError, paper_scenario, three_planar_arms,
-                        ur5_pair)
-from cmms_drake.dynamics import wrench_frames
-from cmms_drake.path import check_path_parameter
+from cmms_drake import CmmsProblem, MissingExtraError, paper_scenario, three_planar_arms, ur5_pair
 from cmms_drake.symbolic_dynamics import SymbolicCoefficients, clear_cache
+from planning_benchmark import median_time  # this folder's, run as a script
 
 SYSTEMS = (("paper 5.1", lambda: paper_scenario("5.1")), ("three planar arms", three_planar_arms),
            ("UR5 pair", lambda: ur5_pair(velocity_limits=None)))
 
 
-def evaluate_many(dynamics, symbolic, s):
-    """PathDynamics.evaluate_many with the coefficients from ``symbolic``."""
-    s = np.array([check_path_parameter(value) for value in np.atleast_1d(s)])
-    points = dynamics.pose_path.evaluate_many(s)
-    joints = dynamics.joint_path.evaluate_many(s)
-    V1, V2 = dynamics._path_velocities(points, joints.dq, joints.ddq)
-    frames = wrench_frames(dynamics.pose_path.path_frames(points))
-    c = symbolic.evaluate(joints.q, points.R, points.p, V1, V2)
-    rows = zip(s, joints.q, joints.dq, joints.ddq, c.a, c.b, c.g, zip(*c.J), c.B, c.H, c.c_v, c.c_g, frames)
-    return [DynamicsCoefficients(*row, dynamics.slices) for row in rows]
+def evaluate_with(dynamics, symbolic, s):
+    """PathDynamics.evaluate_many with the coefficients from ``symbolic`` (None: the plant's calls)."""
+    saved, dynamics._symbolic = dynamics._symbolic, symbolic
+    try:
+        return dynamics.evaluate_many(s)
+    finally:
+        dynamics._symbolic = saved
 
 
 def relative_difference(c, d):
@@ -49,15 +43,6 @@ def relative_difference(c, d):
     def terms(x):
         return [x.a, x.b, x.g, np.hstack(x.J), x.B, x.H, x.c_v, x.c_g]
     return max(np.abs(u - v).max() / max(1.0, np.abs(v).max()) for u, v in zip(terms(c), terms(d)))
-
-
-def median_time(run, repeats):
-    times = []
-    for _ in range(repeats):
-        started = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - started)
-    return statistics.median(times)
 
 
 def bench(name, system, sizes, repeats):
@@ -80,7 +65,7 @@ def bench(name, system, sizes, repeats):
 
         points, joints, V1, V2 = paths()
         difference = max(relative_difference(c, d) for c, d in
-                         zip(evaluate_many(dynamics, symbolic, s), dynamics.evaluate_many(s)))
+                         zip(evaluate_with(dynamics, symbolic, s), evaluate_with(dynamics, None, s)))
         poses = [RigidTransform(RotationMatrix(R), p) for R, p in zip(points.R, points.p)]
         B = np.tile(np.eye(6), (dynamics.system.num_arms, 1, 1))
 
@@ -88,12 +73,12 @@ def bench(name, system, sizes, repeats):
             for k in range(m):
                 dynamics._drake_terms(joints.q[k], poses[k], V1[k], V2[k], B)
 
-        times = {"evaluate_many": median_time(lambda: dynamics.evaluate_many(s), repeats),
+        times = {"evaluate_many": median_time(lambda: evaluate_with(dynamics, None, s), repeats),
                  "plant terms": median_time(plant_terms, repeats),
                  "symbolic": median_time(lambda: symbolic.evaluate(joints.q, points.R, points.p, V1, V2),
                                          repeats),
                  "paths": median_time(paths, repeats),
-                 "with symbolic": median_time(lambda: evaluate_many(dynamics, symbolic, s), repeats)}
+                 "with symbolic": median_time(lambda: evaluate_with(dynamics, symbolic, s), repeats)}
         row = "  ".join(f"{key} {1e3 * value:.3f} ms" for key, value in times.items())
         print(f"  m = {m:4d}: {row}  (largest relative difference {difference:.1e})")
         print(f"    plant terms / symbolic {times['plant terms'] / times['symbolic']:.0f} x, "

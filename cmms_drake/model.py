@@ -26,7 +26,7 @@ from cmms_drake.kinematics import ArmGeometry
 from cmms_drake.plane import (PAPER_AXES_IN_WORLD, PLANE_NORMAL, plane_to_world,  # noqa: F401 (re-exported)
                               plane_vector_to_world)
 from cmms_drake.robots import arm_joints, load_arm
-from cmms_drake.system import FROM_MODEL, as_system
+from cmms_drake.system import as_system
 
 ARM_URL = "package://cmms_drake/planar_3r_arm.sdf"
 ARM_JOINTS = ("joint1", "joint2", "joint3")
@@ -206,7 +206,7 @@ def joint_limits(model, system):
         joints = model.arm_joints(k)
         label = arm.label(k)
         names += [f"{label} joint {j + 1}" for j in range(len(joints))]
-        effort.append(_model_effort(model, k, joints, label) if isinstance(arm.effort_limits, str)
+        effort.append(_model_effort(model, joints, label) if isinstance(arm.effort_limits, str)
                       else _override(arm.effort_limits, len(joints), label, "effort_limits"))
         for limits, kind, read in ((velocity, "velocity_limits", lambda j: j.velocity_upper_limits()),
                                    (acceleration, "acceleration_limits", lambda j: j.acceleration_upper_limits())):
@@ -223,7 +223,7 @@ def _override(value, n, label, kind):
     return limits
 
 
-def _model_effort(model, arm, joints, label):
+def _model_effort(model, joints, label):
     by_joint = actuators_by_joint(model.plant)
     limits = []
     for j, joint in enumerate(joints):
