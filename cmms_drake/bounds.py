@@ -14,7 +14,7 @@ from cmms_drake.dynamics import PathDynamics, check_speed
 from cmms_drake.errors import CmmsError, InfeasibleError, plain
 from cmms_drake.lpp import LeastInternalProgram, LppProblem, TorqueRatioProgram
 from cmms_drake.model import joint_limits
-from cmms_drake import old, simplex
+from cmms_drake import circuits, old, simplex
 from cmms_drake.kinematic_limits import KinematicLimits, kinematic_rows
 from cmms_drake.old import TWO_ARMS, binding_rows, fixed_shares, fixed_split_interval, optimal_load_distribution
 from cmms_drake.path import check_path_parameter
@@ -88,6 +88,32 @@ class CmmsProblem:
         shares = None if load_split is None else self.shares(load_split)
         return self._program((shares, interpolation), LppProblem, shares, interpolation=interpolation,
                              kinematic_limits=self.kinematic_limits)
+
+    def lpp_rows(self, coefficients):
+        """LPP's :class:`~cmms_drake.circuits.SlabRows` at the points of ``coefficients`` (a
+        :class:`~cmms_drake.dynamics.CoefficientSeries`), or None where the LP itself must
+        answer: soft contact, or more than :data:`~cmms_drake.circuits.MAX_CIRCUITS` circuits."""
+        if self.system.contact != "rigid":
+            return None
+        rows = circuits.slab_rows(coefficients, self.torque_limits, self._internal_bounds)
+        return None if circuits.circuit_count(rows) > circuits.MAX_CIRCUITS else rows
+
+    def lpp_circuits(self, coefficients):
+        """(rows, their :class:`~cmms_drake.circuits.Circuits`), or None (see :meth:`lpp_rows`; also
+        where the wrench rows lose rank at some point, whose circuits are then smaller sets)."""
+        rows = self.lpp_rows(coefficients)
+        if rows is None:
+            return None
+        found = circuits.circuits(rows)
+        return (rows, found) if found.complete.all() else None
+
+    def lpp_half_planes(self, coefficients):
+        """LPP's admissible set at each point of ``coefficients`` as half-planes (m, H, 3) in
+        (sddot, sdot^2), or None where the LP must answer (see :meth:`lpp_rows`)."""
+        found = self.lpp_circuits(coefficients)
+        if found is None:
+            return None
+        return circuits.half_planes(*found, circuits.kinematic_planes(coefficients, self.kinematic_limits))
 
     def least_internal_program(self):
         """The :class:`~cmms_drake.lpp.LeastInternalProgram` (the plans' wrench choice), built on first use."""
@@ -169,8 +195,8 @@ class CmmsProblem:
         return AccelerationBounds(*result)
 
     def split_rows(self, coefficients, line):
-        """The rows of a split method at one path point: torques (eq. 21) and the joints'
-        velocity and acceleration limits, in (alpha, sddot, sdot^2)."""
+        """The rows of a split method at one path point (or at each of a CoefficientSeries):
+        torques (eq. 21) and the joints' velocity and acceleration limits, in (alpha, sddot, sdot^2)."""
         rows = old.stage_rows(coefficients, self.internal_wrench, self.torque_limits, line)
         if not self.kinematic_limits.bounded:
             return rows

@@ -16,7 +16,7 @@ from cmms_drake.dynamics import check_speed
 from cmms_drake.errors import (CmmsError, DiscretizationError, InfeasibleError, SwitchingError, check_count,
                                plain)
 from cmms_drake.reachability import reachability
-from cmms_drake.stages import MAX_X, LppStage, SimplexStage, SplitStage
+from cmms_drake.stages import MAX_X, LppStage, SimplexStage, SplitStage, polygon_stages
 from cmms_drake.switching import switching_integration
 from cmms_drake.trajectories import Plan
 
@@ -56,19 +56,28 @@ def build_stages(problem, method, gridpoints, discretization="interpolation", al
     N = len(gridpoints) - 1
     if method == "lpp":
         point, stage = problem.lpp(alpha), problem.lpp(alpha, interpolation=interpolation)
-        return [LppStage(stage if i < N else point, coefficients[i],
-                         coefficients[i + 1] if interpolation and i < N else None, deltas[i], alpha)
-                for i in range(N + 1)]
+
+        def lp_stage(i):
+            return LppStage(stage if i < N else point, coefficients[i],
+                            coefficients[i + 1] if interpolation and i < N else None, deltas[i], alpha)
+        planes = problem.lpp_half_planes(coefficients) if alpha is None else None
+        if planes is not None:
+            return polygon_stages(planes, deltas, interpolation, lp_stage)
+        return [lp_stage(i) for i in range(N + 1)]
     if method == "old" and problem.system.num_arms > 2:
         rows = [problem.simplex_rows(c) for c in coefficients]
         if interpolation:
             rows = [simplex.stacked(rows[i], simplex.sheared(rows[i + 1], deltas[i])) for i in range(N)] + rows[N:]
         return [SimplexStage(rows[i], deltas[i]) for i in range(N + 1)]
     line, alpha_range = problem.share_line(method, alpha)
-    rows = [problem.split_rows(c, line) for c in coefficients]
-    if interpolation:
-        rows = [old.stacked(rows[i], old.sheared(rows[i + 1], deltas[i])) for i in range(N)] + rows[N:]
-    return [SplitStage(rows[i], deltas[i], alpha_range) for i in range(N + 1)]
+    rows = problem.split_rows(coefficients, line)  # each part (N + 1, rows)
+    staged = rows
+    if interpolation:  # stage i < N also holds gridpoint i + 1's rows, sheared
+        staged = old.stacked(old.StageRows(*(part[:-1] for part in rows)),
+                             old.sheared(old.StageRows(*(part[1:] for part in rows)), deltas[:-1, None]))
+    point = lambda at, i: old.StageRows(*(part[i] for part in at))
+    return [SplitStage(point(staged, i), deltas[i], alpha_range) for i in range(N)] + \
+        [SplitStage(point(rows, N), deltas[N], alpha_range)]
 
 
 def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, **options):
@@ -154,7 +163,7 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
                                   "max_refinements must be a whole number >= 0")
     started = time.perf_counter()
     problem = _problem(scenario, system, options)
-    with problem.lock:
+    with problem.lock, problem.dynamics.remembered():
         result = _plan(problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end,
                        tolerance, max_refinements)
     result.compute_time = time.perf_counter() - started
@@ -309,15 +318,21 @@ BEND_TOLERANCE = 1e-2
 
 
 def _bent_stages(result):
-    """The stages whose q' or q'' is far from linear within them: there one checked sample a
-    stage cannot vouch for the motion, so plan() checks seven (:data:`DENSE_FRACTIONS`)."""
+    """The stages whose q' or q'' is far from linear in s within them: there one checked sample
+    a stage cannot vouch for the motion, so plan() checks seven (:data:`DENSE_FRACTIONS`). Tested
+    at each stage's middle in time (where the reachability check sampled it)."""
     grid = result.gridpoints
-    joint_path = result.problem.dynamics.joint_path
-    ends, middles = joint_path.evaluate_many(grid), joint_path.evaluate_many(0.5 * (grid[:-1] + grid[1:]))
-    bent = np.zeros(grid.size - 1, dtype=bool)
+    dynamics = result.problem.dynamics
+    N = grid.size - 1
+    s = result._stage_samples(np.arange(N), np.full(N, 0.5))[1]
+    ends, middles = dynamics.evaluate_many(grid), dynamics.evaluate_many(np.unique(s))
+    middles = middles.take(np.searchsorted(middles.s, s))
+    weight = ((s - grid[:-1]) / np.diff(grid))[:, None]
+    bent = np.zeros(N, dtype=bool)
     for at_ends, at_middles in ((ends.dq, middles.dq), (ends.ddq, middles.ddq)):
         scale = max(np.abs(at_ends).max(), 1e-12)
-        bent |= np.abs(at_middles - 0.5 * (at_ends[:-1] + at_ends[1:])).max(axis=1) > BEND_TOLERANCE * scale
+        linear = (1.0 - weight) * at_ends[:-1] + weight * at_ends[1:]
+        bent |= np.abs(at_middles - linear).max(axis=1) > BEND_TOLERANCE * scale
     return np.flatnonzero(bent)
 
 

@@ -11,7 +11,8 @@ below):
 * ``max_x()``: the maximum-velocity curve (MVC) at s_i, as sdot^2.
 
 :class:`LppStage` answers with the linear program of Sec. 3.3 (torques and
-wrenches stay decision variables). :class:`SplitStage` answers for OLD
+wrenches stay decision variables); :class:`PolygonStage` gives the same answers from the
+stage's exact admissible polygon (:mod:`cmms_drake.circuits`), without a solver. :class:`SplitStage` answers for OLD
 (alpha free in [0, 1]) and a fixed split (alpha given) with the closed form of
 Sec. 4: its admissible set is a union over alpha of convex polygons, and each
 question reduces exactly to a one-variable OLD problem (see the methods).
@@ -24,7 +25,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 from pydrake.solvers import SolutionResult
 
-from cmms_drake import old, simplex
+from cmms_drake import old, polygons, simplex
 
 #: sdot^2 above this (1/s^2) is treated as unbounded by the MVC search.
 MAX_X = 1e8
@@ -264,3 +265,76 @@ class LppStage:
     def reason(self):
         """Why the stage is infeasible (torque or internal-force limits), from the LP."""
         return self.program.reason()
+
+
+class PolygonStage:
+    """A stage of LPP answered on its exact admissible polygon in (sddot, sdot^2).
+
+    The polygon is the LP's feasible set projected onto (u, x) (:mod:`cmms_drake.circuits`),
+    with interpolation cut by the next gridpoint's, sheared (:func:`polygon_stages`); the
+    answers are those of :class:`LppStage` on the same stage.
+
+    Args:
+        lines, vertices, count: the polygon (:mod:`cmms_drake.polygons`); count 0 if empty.
+        delta: s_{i+1} - s_i (0 at the last gridpoint).
+        explain: a function returning the :class:`LppStage` of the same stage (its ``reason``).
+    """
+
+    alpha = None
+
+    def __init__(self, lines, vertices, count, delta, explain):
+        self.lines, self.vertices, self.count = lines, vertices, int(count)
+        self.delta, self._explain = float(delta), explain
+
+    def u_bounds(self, x, next_range=None, sides=(-1, +1)):
+        """The extreme sddot at sdot^2 = x reaching ``next_range`` (both sides come at once)."""
+        found, low, high = polygons.u_interval(self.lines, self.vertices, self.count, float(x))
+        if not found:
+            return None
+        if next_range is not None and self.delta > 0.0:
+            reach_low, reach_high = _next_u_interval(x, self.delta, next_range)
+            low, high = max(low, reach_low), min(high, reach_high)
+            if low > high:  # the band touches the polygon only within rounding, or misses it
+                if low - high > 1e-9 * max(1.0, abs(low)):
+                    return None
+                low = high = 0.5 * (low + high)
+        unbounded = 0.999 * polygons.U_BOX
+        return StageStep(-np.inf if low <= -unbounded else low, np.inf if high >= unbounded else high,
+                         None, None)
+
+    def feasible(self, x, next_range=None):
+        return x >= 0.0 and self.u_bounds(x, next_range) is not None
+
+    def x_range(self, next_range):
+        low, high = (-np.inf, np.inf) if next_range is None or self.delta == 0.0 else next_range
+        found, x_low, x_high = polygons.x_extent(self.lines, self.vertices, self.count, self.delta,
+                                                 float(low), float(high))
+        return (x_low, min(x_high, MAX_X)) if found else None
+
+    def split_at(self, x, u):
+        """None: the LP's split is its wrenches, which the Plan extracts."""
+        return None
+
+    def max_x(self):
+        return float(self.vertices[:self.count, 1].max()) if self.count else None
+
+    def reason(self):
+        """Why the stage is infeasible (torque or internal-force limits), from the LP."""
+        return self._explain().reason()
+
+
+def polygon_stages(planes, deltas, interpolation, explain):
+    """The :class:`PolygonStage` of each gridpoint.
+
+    Args:
+        planes: each gridpoint's half-planes a u + b x <= c, shape (N + 1, H, 3)
+            (:func:`~cmms_drake.circuits.half_planes`).
+        deltas: s_{i+1} - s_i, shape (N + 1,) (0 last).
+        interpolation: whether a stage also holds the next gridpoint's constraints.
+        explain: ``explain(i)`` returns the :class:`LppStage` of stage i (for its ``reason``).
+    """
+    lines, vertices, counts = polygons.polygons(np.ascontiguousarray(planes), MAX_X)
+    if interpolation:
+        lines, vertices, counts = polygons.stage_polygons(lines, vertices, counts, np.asarray(deltas, dtype=float))
+    return [PolygonStage(lines[i], vertices[i], counts[i], deltas[i], lambda i=i: explain(i))
+            for i in range(len(deltas))]

@@ -13,6 +13,7 @@ import numpy as np
 from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
+from cmms_drake import circuits
 from cmms_drake.errors import CmmsError
 from cmms_drake.kinematic_limits import kinematic_ratios
 
@@ -151,30 +152,49 @@ class Plan:
     def _limit_ratios(self, fractions, stages):
         stage = np.repeat(stages, fractions.size)
         _, s, sdot, u, stage = self._stage_samples(stage, np.tile(fractions, stages.size))
-        limits = self.problem.torque_limits
-        program = self.problem.torque_ratio_program() if self.load_shares is None else None
         ratios, joints = np.zeros((s.size, 3)), np.zeros((s.size, 3), dtype=int)
-        ratios[:, 0] = np.inf
         points, index = np.unique(s, return_inverse=True)  # a stage's end is the next one's start
-        coefficients = [c for c in self.problem.dynamics.evaluate_many(points)]
-        for k, c in enumerate(coefficients[i] for i in index):
-            if self.load_shares is not None:
-                torques = c.arm_torques(sdot[k], u[k], self.wrenches_at(c, sdot[k], u[k], stage[k]))
-            else:
-                found = program.ratio(c, sdot[k] ** 2, u[k])
-                if found is None:
-                    continue
-                torques = found[1]
-            excess = np.abs(torques) / limits
-            joints[k, 0] = np.argmax(excess)
-            ratios[k, 0] = excess[joints[k, 0]]
+        coefficients = self.problem.dynamics.evaluate_many(points)
+        coefficients = coefficients.take(index)
+        ratios[:, 0], joints[:, 0] = self._torque_ratios(coefficients, sdot, u, stage)
         if self.problem.kinematic_limits.bounded:
-            dq = np.array([coefficients[i].dq for i in index])
-            ddq = np.array([coefficients[i].ddq for i in index])
-            for kind, excess in enumerate(kinematic_ratios(dq, ddq, sdot, u, self.problem.kinematic_limits), 1):
+            limits = self.problem.kinematic_limits
+            for kind, excess in enumerate(kinematic_ratios(coefficients.dq, coefficients.ddq, sdot, u, limits), 1):
                 joints[:, kind] = np.argmax(excess, axis=1)
                 ratios[:, kind] = excess[np.arange(s.size), joints[:, kind]]
         return s, ratios, joints, stage
+
+    def _torque_ratios(self, coefficients, sdot, u, stage):
+        """max_j |tau_j| / limit_j and its joint at m samples (a CoefficientSeries, sdot, u and
+        stage, each (m,)); LPP: the least over the admissible wrenches, inf where none exist."""
+        if self.load_shares is not None:
+            excess = np.abs(self._split_torques(coefficients, sdot, u, stage)) / self.problem.torque_limits
+            joints = np.argmax(excess, axis=1)
+            return excess[np.arange(sdot.size), joints], joints
+        found = self.problem.lpp_circuits(coefficients)
+        if found is not None:
+            ratios, joints = circuits.torque_ratios(*found, sdot ** 2, u)
+            return ratios, np.maximum(joints, 0)
+        program = self.problem.torque_ratio_program()
+        ratios, joints = np.full(sdot.size, np.inf), np.zeros(sdot.size, dtype=int)
+        for k, c in enumerate(coefficients):
+            found = program.ratio(c, sdot[k] ** 2, u[k])
+            if found is not None:
+                excess = np.abs(found[1]) / self.problem.torque_limits
+                joints[k] = np.argmax(excess)
+                ratios[k] = excess[joints[k]]
+        return ratios, joints
+
+    def _split_torques(self, coefficients, sdot, u, stage):
+        """tau of eq. (5) with F_i = alpha_i P + eps_i (eq. 29) at m samples: shape (m, n), N m."""
+        c = coefficients
+        P = c.H * u[:, None] + c.c_v * (sdot ** 2)[:, None] + c.c_g
+        torques = c.a * u[:, None] + c.b * (sdot ** 2)[:, None] + c.g
+        shares = self.load_shares[stage]
+        for arm, rows in enumerate(c.slices):
+            F = shares[:, arm, None] * P + self.problem.internal_wrench[arm]
+            torques[:, rows] += np.einsum("mfj,mf->mj", c.J[arm], F)
+        return torques
 
     @functools.cached_property
     def _sampled_dynamics(self):
@@ -199,8 +219,14 @@ class Plan:
     def unreadable_stages(self):
         """The stages (N,) at whose samples no wrenches within the force constraints move the
         object as planned (between gridpoints, where the stages hold nothing): plan() halves them."""
+        _, s, sdot, u, stage = self._samples
+        with self.problem.lock:
+            coefficients = self.problem.dynamics.evaluate_many(s)
+            rows = self.problem.lpp_rows(coefficients)
+        if rows is not None:
+            return np.unique(stage[~circuits.wrenches_exist(rows, sdot ** 2, u)])
         _, wrenches = self._sample_wrenches
-        return np.unique(self._samples[4][[k for k, F in enumerate(wrenches) if F is None]])
+        return np.unique(stage[[k for k, F in enumerate(wrenches) if F is None]])
 
     def _sample_dynamics(self):
         times, s, sdot, u, stage = self._samples

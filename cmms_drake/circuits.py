@@ -1,0 +1,295 @@
+"""LPP's admissible set in (sddot, sdot^2) without an LP solver: Farkas' lemma over circuits.
+
+At a path point the LP of eq. (10)-(13) with rigid contact and no given load split keeps the
+wrenches F = (F_1 .. F_K) as variables beside u = sddot and x = sdot^2. Eq. (6) with B_i = I
+fixes their sum, sum_i F_i = P(u, x) = H u + c_v x + c_g, so F_i = P / K + z_i with z_K =
+-(z_1 + ... + z_{K-1}) and z free (the internal wrenches). Substituted into eq. (5) and (8),
+every torque row (13) and internal-force row (12) becomes a slab
+
+    lower_j <= c_j + alpha_j u + beta_j x + G_j z <= upper_j            (m rows, z in R^d).
+
+By Farkas' lemma some z exists exactly where, for every lambda with lambda^T G = 0,
+
+    sum_j min(lambda_j lower_j, lambda_j upper_j) <= lambda^T (c + alpha u + beta x)
+        <= sum_j max(lambda_j lower_j, lambda_j upper_j),
+
+and the lambda it suffices to take are the circuits of G: the minimal linearly dependent sets of
+its rows (elementary vectors). With rank G = r each circuit is the one null vector of some r + 1
+rows of rank r, and its entries are their signed r x r minors (Cramer's rule). Each circuit
+gives two half-planes in (u, x); with the joints' velocity and acceleration rows (which have no
+z) they cut out the point's exact admissible polygon (:mod:`cmms_drake.polygons`). The same
+circuits give the least torque ratio of a motion (:func:`torque_ratios`) in closed form.
+
+A rigid grasp carries any wrench; soft contact (point forces) and a given load split leave
+(u, x) rows that hold with equality, which stay with the LP (:mod:`cmms_drake.lpp`).
+"""
+
+import functools
+import itertools
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+#: Singular values of G below this share of its largest are taken as zero (its rank).
+RANK_TOLERANCE = 1e-10
+#: A set of r + 1 unit rows whose minors are all below this has rank < r: not a circuit.
+MINOR_TOLERANCE = 1e-12
+#: Beyond this many circuits per point the LP answers instead (their count is C(rows, r + 1)).
+MAX_CIRCUITS = 5000
+#: A circuit needs its internal-force rows alone (no torque) to hold to this share of their scale.
+FEASIBILITY_TOLERANCE = 1e-9
+
+
+class SlabRows(NamedTuple):
+    """The slab rows at m points: lower <= offset + u_coef u + x_coef x + G z <= upper.
+
+    Attributes:
+        offset, u_coef, x_coef: shape (m, rows), N m (torque rows) or N, N m (internal rows).
+        G: shape (m, rows, r), the rows' coefficients of z in a basis of G's row space.
+        lower, upper: shape (rows,) (torque rows: -+ the limit, symmetric; internal rows: eq. 8's bounds).
+        torque: shape (rows,), the joint of each torque row (index in the stacked joint
+            vector), -1 for an internal-force row.
+    """
+
+    offset: np.ndarray
+    u_coef: np.ndarray
+    x_coef: np.ndarray
+    G: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    torque: np.ndarray
+
+
+class Circuits(NamedTuple):
+    """The circuits of G at m points: ``support`` (C, r + 1) row indices, ``weights`` (m, C, r + 1)
+    the null vector of each (lambda^T G_S = 0; all zero where the rows have rank < r there).
+    ``complete`` (m,) is False at points where G itself has rank < r: their circuits are smaller
+    sets, which the LP must stand in for."""
+
+    support: np.ndarray
+    weights: np.ndarray
+    complete: np.ndarray
+
+
+def slab_rows(coefficients, torque_limits, internal_bounds=None):
+    """The slab rows of the torques (13) and internal forces (12) at the points of ``coefficients``.
+
+    Args:
+        coefficients: a :class:`~cmms_drake.dynamics.CoefficientSeries` of m points (rigid contact).
+        torque_limits: shape (n,), N m; joints with an infinite limit give no row.
+        internal_bounds: None, or (lower, upper) of Lambda_i F_i, each (K, 6); rows with a
+            finite bound enter.
+
+    Returns:
+        :class:`SlabRows`, with G in coordinates of its row space (rank r).
+    """
+    c = coefficients
+    K = len(c.slices)
+    limits = np.asarray(torque_limits, dtype=float)
+    m, n = c.a.shape
+    torque = np.flatnonzero(np.isfinite(limits))
+    JT = np.zeros((m, n, 6 * K))  # tau = ... + JT F, F stacked (6 K)
+    for arm, rows in enumerate(c.slices):
+        JT[:, rows, 6 * arm:6 * arm + 6] = c.J[arm].transpose(0, 2, 1)
+    blocks, lower, upper, joints = [JT[:, torque]], [-limits[torque]], [limits[torque]], [torque]
+    terms = [(c.a[:, torque], c.b[:, torque], c.g[:, torque])]
+    if internal_bounds is not None:
+        low, high = (np.asarray(x, dtype=float).ravel() for x in internal_bounds)
+        keep = np.flatnonzero(np.isfinite(low) | np.isfinite(high))
+        frames = np.zeros((m, 6 * K, 6 * K))
+        for arm in range(K):
+            frames[:, 6 * arm:6 * arm + 6, 6 * arm:6 * arm + 6] = c.path_frame
+        blocks.append(frames[:, keep])
+        lower.append(low[keep]), upper.append(high[keep]), joints.append(np.full(keep.size, -1))
+        terms.append((np.zeros((m, keep.size)),) * 3)
+    W = np.concatenate(blocks, axis=1)  # (m, rows, 6 K): each row's coefficients of F
+    shared = W.reshape(m, -1, K, 6).sum(axis=2) / K  # F_i = P / K + z_i: each row's coefficients of P
+    u_coef, x_coef, offset = (np.concatenate(t, axis=1) + np.einsum("mrk,mk->mr", shared, P)
+                              for t, P in zip(zip(*terms), (c.H, c.c_v, c.c_g)))
+    G = _row_space(W @ _internal_basis(K))
+    return SlabRows(offset, u_coef, x_coef, G, np.concatenate(lower), np.concatenate(upper),
+                    np.concatenate(joints))
+
+
+@functools.lru_cache(maxsize=None)
+def _internal_basis(K):
+    """N (6 K, 6 (K - 1)): F_i = z_i for i < K and F_K = -sum z_i, the wrenches that sum to 0."""
+    basis = np.zeros((6 * K, 6 * (K - 1)))
+    basis[:6 * (K - 1)] = np.eye(6 * (K - 1))
+    basis[6 * (K - 1):] = -np.tile(np.eye(6), K - 1)
+    basis.setflags(write=False)
+    return basis
+
+
+def _row_space(G):
+    """G (m, rows, d) in coordinates of the span of its columns over all points: (m, rows, r).
+    (Where a point's own span is smaller, its circuits are incomplete: see :class:`Circuits`.)"""
+    if G.shape[2] == 0:
+        return G
+    _, S, Vt = np.linalg.svd(G.reshape(-1, G.shape[2]), full_matrices=False)
+    rank = int((S > RANK_TOLERANCE * max(S[0], 1e-300)).sum())
+    return G @ Vt[:rank].T
+
+
+def _unit_rows(rows):
+    """``rows`` scaled so that each row's G part has norm 1 (rows without one unchanged)."""
+    norm = np.linalg.norm(rows.G, axis=2)  # (m, rows)
+    scale = np.where(norm > 0.0, 1.0 / np.where(norm > 0.0, norm, 1.0), 1.0)
+    return scale
+
+
+@functools.lru_cache(maxsize=None)
+def _subsets(rows, rank):
+    """The (rank + 1)-subsets of ``rows`` (C, rank + 1), the rank-subsets (D, rank) and, for each
+    circuit and member k, the index of its minor without k (C, rank + 1)."""
+    circuits = np.array(list(itertools.combinations(range(rows), rank + 1)), dtype=int).reshape(-1, rank + 1)
+    minors = list(itertools.combinations(range(rows), rank))
+    where = {subset: i for i, subset in enumerate(minors)}
+    index = np.array([[where[tuple(np.delete(c, k))] for k in range(rank + 1)] for c in circuits],
+                     dtype=int).reshape(-1, rank + 1)
+    return circuits, np.array(minors, dtype=int).reshape(-1, rank), index
+
+
+def circuit_count(rows):
+    """How many (r + 1)-subsets of the rows :func:`circuits` examines."""
+    return math.comb(rows.G.shape[1], rows.G.shape[2] + 1)
+
+
+def circuits(rows):
+    """The :class:`Circuits` of the slab rows' G (scaled per row by :func:`_unit_rows`)."""
+    m, count, rank = rows.G.shape
+    support, minors, index = _subsets(count, rank)
+    if support.shape[0] == 0:
+        return Circuits(support, np.zeros((m, 0, rank + 1)), np.full(m, rank == count))
+    scale = _unit_rows(rows)
+    determinants = _determinants((rows.G * scale[:, :, None])[:, minors])
+    signs = (-1.0) ** np.arange(rank + 1)
+    weights = determinants[:, index] * signs  # (m, C, r + 1): lambda^T G_S = 0 for the scaled rows
+    largest = np.abs(weights).max(axis=2, keepdims=True)
+    weights = np.where(largest > MINOR_TOLERANCE, weights / np.maximum(largest, 1e-300), 0.0)
+    complete = np.abs(determinants).max(axis=1) > MINOR_TOLERANCE
+    return Circuits(support, weights * scale[:, support], complete)  # back to the rows as they are
+
+
+def _determinants(matrices):
+    """det of (..., r, r) matrices; r <= 3 in closed form (np.linalg.det loops per matrix)."""
+    r = matrices.shape[-1]
+    if r == 0:
+        return np.ones(matrices.shape[:-2])
+    if r == 1:
+        return matrices[..., 0, 0]
+    if r == 2:
+        return matrices[..., 0, 0] * matrices[..., 1, 1] - matrices[..., 0, 1] * matrices[..., 1, 0]
+    if r == 3:
+        a, b, c = matrices[..., 0, :], matrices[..., 1, :], matrices[..., 2, :]
+        return (a[..., 0] * (b[..., 1] * c[..., 2] - b[..., 2] * c[..., 1])
+                - a[..., 1] * (b[..., 0] * c[..., 2] - b[..., 2] * c[..., 0])
+                + a[..., 2] * (b[..., 0] * c[..., 1] - b[..., 1] * c[..., 0]))
+    return np.linalg.det(matrices)
+
+
+def _combined(rows, found):
+    """lambda^T of the offsets, u and x coefficients, each (m, C), and the bound sums (m, C) of the
+    torque rows (per unit ratio) and of the other rows (lower, upper)."""
+    S, w = found.support, found.weights
+    offset, u_coef, x_coef = (np.einsum("mck,mck->mc", w, values[:, S]) for values in
+                              (rows.offset, rows.u_coef, rows.x_coef))
+    torque = rows.torque[S] >= 0
+    limit = np.where(torque, rows.upper[S], 0.0)
+    per_ratio = np.einsum("mck,ck->mc", np.abs(w), limit)
+    with np.errstate(invalid="ignore"):
+        low = np.where(w == 0.0, 0.0, np.minimum(w * rows.lower[S], w * rows.upper[S]))
+        high = np.where(w == 0.0, 0.0, np.maximum(w * rows.lower[S], w * rows.upper[S]))
+    fixed = ~torque
+    return offset, u_coef, x_coef, per_ratio, (low * fixed).sum(axis=2), (high * fixed).sum(axis=2)
+
+
+def half_planes(rows, found, kinematic=None):
+    """The admissible set at each point as half-planes a u + b x <= c: shape (m, H, 3).
+
+    Args:
+        rows, found: :class:`SlabRows` and their :class:`Circuits`.
+        kinematic: None, or more half-planes (m, H', 3) (:func:`kinematic_planes`).
+
+    Half-planes that bound nothing (an infinite side) are 0 u + 0 x <= 1.
+    """
+    offset, u_coef, x_coef, per_ratio, low, high = _combined(rows, found)
+    planes = [np.stack([u_coef, x_coef, per_ratio + high - offset], axis=2),
+              np.stack([-u_coef, -x_coef, per_ratio - low + offset], axis=2)]
+    if kinematic is not None:
+        planes.append(kinematic)
+    planes = np.concatenate(planes, axis=1)
+    free = ~np.isfinite(planes[:, :, 2])
+    planes[free] = (0.0, 0.0, 1.0)
+    return planes
+
+
+def kinematic_planes(coefficients, limits):
+    """The joints' velocity and acceleration rows (:mod:`cmms_drake.kinematic_limits`) at each
+    point as half-planes, shape (m, H, 3), or None if no joint has such a limit."""
+    if not limits.bounded:
+        return None
+    v = np.flatnonzero(np.isfinite(limits.velocity))
+    a = np.flatnonzero(np.isfinite(limits.acceleration))
+    dq, ddq = coefficients.dq, coefficients.ddq
+    zero = np.zeros((dq.shape[0], v.size))
+    speed = np.stack([zero, dq[:, v] ** 2, np.broadcast_to(limits.velocity[v] ** 2, zero.shape)], axis=2)
+    accelerate = np.stack([dq[:, a], ddq[:, a], np.broadcast_to(limits.acceleration[a], dq[:, a].shape)], axis=2)
+    return np.concatenate([speed, accelerate, accelerate * (-1.0, -1.0, 1.0)], axis=1)
+
+
+def wrenches_exist(rows, x, u):
+    """Whether wrenches within the internal-force rows supply the object's motion at m samples
+    (torques free): the circuits of those rows alone hold, shape (m,) bool (sdot^2 = x, sddot = u).
+
+    Their wrench directions turn with the path frame, so the rank of G is taken per point (the
+    points grouped by it)."""
+    internal = rows.torque < 0
+    exist = np.ones(x.size, dtype=bool)
+    if not internal.any():
+        return exist
+    G = rows.G[:, internal]
+    U, S, _ = np.linalg.svd(G, full_matrices=False)
+    ranks = (S > RANK_TOLERANCE * np.maximum(S[:, :1], 1e-300)).sum(axis=1)
+    for rank in np.unique(ranks):
+        at = np.flatnonzero(ranks == rank)
+        fixed = SlabRows(rows.offset[at][:, internal], rows.u_coef[at][:, internal], rows.x_coef[at][:, internal],
+                         U[at, :, :rank] * S[at, None, :rank], rows.lower[internal], rows.upper[internal],
+                         rows.torque[internal])
+        exist[at] = np.isfinite(torque_ratios(fixed, circuits(fixed), x[at], u[at])[0])
+    return exist
+
+
+def torque_ratios(rows, found, x, u):
+    """The least max_j |tau_j| / tau_j^+ over the admissible wrenches at m motion samples.
+
+    The LP of :class:`~cmms_drake.lpp.TorqueRatioProgram` in closed form: with the torque rows
+    scaled by the ratio rho, each circuit bounds rho from below, (|v - centre| - half) / T, where
+    v is lambda^T (c + alpha u + beta x), T the circuit's torque bounds per unit rho and
+    [centre -+ half] what its internal-force rows allow; a circuit of internal rows alone (T = 0)
+    must hold exactly, else no wrenches exist (inf).
+
+    Args:
+        rows, found: :class:`SlabRows` and :class:`Circuits` at the m samples.
+        x, u: sdot^2 and sddot of each sample, shape (m,), 1/s^2.
+
+    Returns:
+        ratio (m,) and the joint (m,) of a torque row at its bound at the optimum (-1 if none).
+    """
+    offset, u_coef, x_coef, per_ratio, low, high = _combined(rows, found)
+    value = offset + u_coef * u[:, None] + x_coef * x[:, None]
+    over = np.maximum(value - high, low - value)  # how far the fixed rows leave to the torques
+    scale = FEASIBILITY_TOLERANCE * (np.abs(value) + np.abs(high) + np.abs(low) + 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(per_ratio > 0.0, over / np.where(per_ratio > 0.0, per_ratio, 1.0),
+                         np.where(over > scale, np.inf, 0.0))
+    ratio = np.where(np.isnan(ratio), 0.0, ratio)
+    if ratio.shape[1] == 0:
+        return np.zeros(x.size), np.full(x.size, -1)
+    best = np.argmax(ratio, axis=1)
+    points = np.arange(x.size)
+    members = found.support[best]  # (m, r + 1)
+    weight = np.abs(found.weights[points, best]) * np.where(rows.torque[members] >= 0, rows.upper[members], 0.0)
+    joint = rows.torque[members[points, np.argmax(weight, axis=1)]]
+    return np.maximum(ratio[points, best], 0.0), np.where(weight.max(axis=1) > 0, joint, -1)

@@ -1,0 +1,204 @@
+"""Convex polygons in (u, x) = (sddot, sdot^2) and the planning questions on them, compiled.
+
+A polygon is its edges' lines a u + b x <= c (unit normals, counter-clockwise) with vertex k
+the meeting of lines k - 1 and k; a new vertex is always the meeting of two lines, never an
+interpolation between far vertices, so it is as exact as the lines. Sets start as the box
+|u| <= :data:`U_BOX`, 0 <= x <= ``x_max`` and are cut by half-planes one at a time
+(:func:`polygons`); a planning stage with interpolation is a gridpoint's polygon cut by the next
+gridpoint's, sheared by x' = x + 2 delta u (:func:`stage_polygons`).
+
+The kernels are compiled with numba (``cache=True``: the first use after an install compiles
+them, in seconds, and later processes load them from the cache).
+"""
+
+import numpy as np
+from numba import njit
+
+#: |sddot| (1/s^2) of the box every polygon starts from: a bound there means "unbounded".
+U_BOX = 1e12
+#: Relative tolerance of "on the line" when cutting.
+_TOLERANCE = 1e-13
+
+
+@njit(cache=True, error_model="numpy")
+def _meet(l1, l2, fallback_u, fallback_x):
+    """The point where lines l1 and l2 meet (the fallback point where they are parallel)."""
+    det = l1[0] * l2[1] - l1[1] * l2[0]
+    if abs(det) < 1e-14:
+        return fallback_u, fallback_x
+    return (l1[2] * l2[1] - l1[1] * l2[2]) / det, (l1[0] * l2[2] - l1[2] * l2[0]) / det
+
+
+@njit(cache=True, error_model="numpy")
+def _meet_scalars(a, b, c, line, fallback_u, fallback_x):
+    """:func:`_meet` of the line a u + b x = c and ``line``."""
+    det = a * line[1] - b * line[0]
+    if abs(det) < 1e-14:
+        return fallback_u, fallback_x
+    return (c * line[1] - b * line[2]) / det, (a * line[2] - c * line[0]) / det
+
+
+@njit(cache=True, error_model="numpy")
+def _fraction(d0, d1):
+    """Where along an edge from distance d0 to d1 the line is crossed (0 if they are equal)."""
+    return 0.0 if d0 == d1 else min(max(d0 / (d0 - d1), 0.0), 1.0)
+
+
+@njit(cache=True, error_model="numpy")
+def _cut(lines, verts, count, a, b, c, out_lines, out_verts):
+    """The polygon (``count`` lines and vertices) cut by a u + b x <= c into ``out_*``; its count
+    (0: empty). Returns -1 if the half-plane holds the whole polygon (``out_*`` untouched)."""
+    norm = np.sqrt(a * a + b * b)
+    if norm == 0.0:
+        return -1 if c >= 0.0 else 0
+    a, b, c = a / norm, b / norm, c / norm
+    if count == 0:
+        return 0
+    inside = np.empty(count, dtype=np.bool_)
+    distance = np.empty(count)
+    any_in, any_out = False, False
+    for k in range(count):
+        u, x = verts[k, 0], verts[k, 1]
+        distance[k] = a * u + b * x - c
+        inside[k] = distance[k] <= _TOLERANCE * (abs(a * u) + abs(b * x) + abs(c))
+        any_in |= inside[k]
+        any_out |= not inside[k]
+    if not any_out:
+        return -1
+    if not any_in:
+        return 0
+    m = 0
+    for k in range(count):
+        nxt = (k + 1) % count
+        if inside[k]:
+            out_lines[m] = lines[k]
+            out_verts[m] = verts[k]
+            m += 1
+            if not inside[nxt]:  # the edge k leaves: the cut line follows it
+                t = _fraction(distance[k], distance[nxt])
+                fu = verts[k, 0] + t * (verts[nxt, 0] - verts[k, 0])
+                fx = verts[k, 1] + t * (verts[nxt, 1] - verts[k, 1])
+                out_lines[m, 0], out_lines[m, 1], out_lines[m, 2] = a, b, c
+                out_verts[m, 0], out_verts[m, 1] = _meet(lines[k], out_lines[m], fu, fx)
+                m += 1
+        elif inside[nxt]:  # the edge k enters: it starts on the cut line
+            t = _fraction(distance[k], distance[nxt])
+            fu = verts[k, 0] + t * (verts[nxt, 0] - verts[k, 0])
+            fx = verts[k, 1] + t * (verts[nxt, 1] - verts[k, 1])
+            out_lines[m] = lines[k]
+            out_verts[m, 0], out_verts[m, 1] = _meet_scalars(a, b, c, lines[k], fu, fx)
+            m += 1
+    return m
+
+
+@njit(cache=True, error_model="numpy")
+def _box(lines, verts, x_max):
+    """The starting box |u| <= U_BOX, 0 <= x <= x_max (4 lines, counter-clockwise)."""
+    lines[0, 0], lines[0, 1], lines[0, 2] = 0.0, -1.0, 0.0  # x >= 0
+    lines[1, 0], lines[1, 1], lines[1, 2] = 1.0, 0.0, U_BOX  # u <= U
+    lines[2, 0], lines[2, 1], lines[2, 2] = 0.0, 1.0, x_max  # x <= x_max
+    lines[3, 0], lines[3, 1], lines[3, 2] = -1.0, 0.0, U_BOX  # u >= -U
+    verts[0, 0], verts[0, 1] = -U_BOX, 0.0
+    verts[1, 0], verts[1, 1] = U_BOX, 0.0
+    verts[2, 0], verts[2, 1] = U_BOX, x_max
+    verts[3, 0], verts[3, 1] = -U_BOX, x_max
+    return 4
+
+
+@njit(cache=True, error_model="numpy")
+def _cut_all(lines, verts, count, planes, shear, scratch_lines, scratch_verts):
+    """Cut the polygon in place by every row a u + b x <= c of ``planes`` (H, 3), taken at
+    (u, x + shear u); returns the count."""
+    for j in range(planes.shape[0]):
+        a, b, c = planes[j, 0] + shear * planes[j, 1], planes[j, 1], planes[j, 2]
+        m = _cut(lines, verts, count, a, b, c, scratch_lines, scratch_verts)
+        if m == -1:
+            continue
+        count = m
+        lines[:count] = scratch_lines[:count]
+        verts[:count] = scratch_verts[:count]
+        if count == 0:
+            break
+    return count
+
+
+@njit(cache=True, error_model="numpy")
+def polygons(planes, x_max):
+    """Each point's polygon: the box cut by its half-planes ``planes`` (m, H, 3).
+
+    Returns:
+        lines (m, L, 3), vertices (m, L, 2) and counts (m,) (0 where the set is empty).
+    """
+    m, H = planes.shape[0], planes.shape[1]
+    capacity = H + 4
+    lines, verts = np.zeros((m, capacity, 3)), np.zeros((m, capacity, 2))
+    counts = np.zeros(m, dtype=np.int64)
+    scratch_lines, scratch_verts = np.empty((capacity, 3)), np.empty((capacity, 2))
+    for i in range(m):
+        count = _box(lines[i], verts[i], x_max)
+        counts[i] = _cut_all(lines[i], verts[i], count, planes[i], 0.0, scratch_lines, scratch_verts)
+    return lines, verts, counts
+
+
+@njit(cache=True, error_model="numpy")
+def stage_polygons(lines, verts, counts, deltas):
+    """Interpolation stages: polygon i cut by polygon i + 1's edges at (u, x + 2 delta_i u), for
+    i < m - 1 (the last stays as it is). Same layout as :func:`polygons`, capacity doubled."""
+    m, L = lines.shape[0], lines.shape[1]
+    capacity = 2 * L
+    out_lines, out_verts = np.zeros((m, capacity, 3)), np.zeros((m, capacity, 2))
+    out_counts = np.zeros(m, dtype=np.int64)
+    scratch_lines, scratch_verts = np.empty((capacity, 3)), np.empty((capacity, 2))
+    for i in range(m):
+        count = counts[i]
+        out_lines[i, :count], out_verts[i, :count] = lines[i, :count], verts[i, :count]
+        if i < m - 1 and count > 0:
+            count = _cut_all(out_lines[i], out_verts[i], count, lines[i + 1, :counts[i + 1]],
+                             2.0 * deltas[i], scratch_lines, scratch_verts) if counts[i + 1] > 0 else 0
+        out_counts[i] = count
+    return out_lines, out_verts, out_counts
+
+
+@njit(cache=True, error_model="numpy")
+def x_extent(lines, verts, count, delta, low, high):
+    """(found, least x, largest x) over the polygon where low <= x + 2 delta u <= high."""
+    capacity = count + 2
+    work_lines, work_verts = np.empty((capacity, 3)), np.empty((capacity, 2))
+    work_lines[:count], work_verts[:count] = lines[:count], verts[:count]
+    band = np.zeros((2, 3))
+    band[:, 2] = 1.0  # 0 u + 0 x <= 1 where that side is open
+    if np.isfinite(high):
+        band[0, 0], band[0, 1], band[0, 2] = 2.0 * delta, 1.0, high
+    if np.isfinite(low):
+        band[1, 0], band[1, 1], band[1, 2] = -2.0 * delta, -1.0, -low
+    count = _cut_all(work_lines, work_verts, count, band, 0.0, np.empty((capacity, 3)), np.empty((capacity, 2)))
+    if count == 0:
+        return False, 0.0, 0.0
+    return True, work_verts[:count, 1].min(), work_verts[:count, 1].max()
+
+
+@njit(cache=True, error_model="numpy")
+def u_interval(lines, verts, count, x):
+    """(found, least u, largest u) of the polygon at sdot^2 = x (x within 1e-12 of its extent
+    is taken at the extent)."""
+    if count == 0:
+        return False, 0.0, 0.0
+    x_low, x_high = verts[:count, 1].min(), verts[:count, 1].max()
+    slack = 1e-12 * max(1.0, abs(x_high))
+    if x > x_high + slack or x < x_low - slack:
+        return False, 0.0, 0.0
+    x = min(max(x, x_low), x_high)
+    low, high = np.inf, -np.inf
+    for k in range(count):
+        nxt = (k + 1) % count
+        x0, x1 = verts[k, 1], verts[nxt, 1]
+        if not min(x0, x1) <= x <= max(x0, x1):
+            continue
+        u0, u1 = verts[k, 0], verts[nxt, 0]
+        a, b, c = lines[k, 0], lines[k, 1], lines[k, 2]
+        if abs(a) >= 1e-6:  # steep enough: the line itself gives u
+            u = min(max((c - b * x) / a, min(u0, u1)), max(u0, u1))
+            low, high = min(low, u), max(high, u)
+        else:  # (nearly) level with x: the edge's ends
+            low, high = min(low, u0, u1), max(high, u0, u1)
+    return low <= high, low, high

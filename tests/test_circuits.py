@@ -1,0 +1,160 @@
+"""LPP without an LP solver: the circuits' half-planes and polygons against the LP route."""
+
+import numpy as np
+import pytest
+from pydrake.solvers import ClpSolver, MathematicalProgram
+
+from cmms_drake import CmmsProblem, paper_scenario, three_planar_arms
+from cmms_drake import circuits
+from cmms_drake.planning import build_stages, plan
+from cmms_drake.stages import LppStage, PolygonStage
+from paths import TurningArc
+
+SYSTEMS = {
+    "5.1": lambda: paper_scenario("5.1"),
+    "5.2": lambda: paper_scenario("5.2"),
+    "5.3": lambda: paper_scenario("5.3"),
+    "5.1 joint limits": lambda: paper_scenario("5.1", velocity_limits=np.full((2, 3), 2.5),
+                                               acceleration_limits=np.full((2, 3), 40.0)),
+    "three arms": three_planar_arms,
+}
+
+
+@pytest.fixture(scope="module", params=sorted(SYSTEMS))
+def problem(request):
+    return CmmsProblem(SYSTEMS[request.param]())
+
+
+def _lp_stages(problem, monkeypatch, *args):
+    with monkeypatch.context() as patch:
+        patch.setattr(problem, "lpp_half_planes", lambda coefficients: None)
+        return build_stages(problem, "lpp", *args)
+
+
+def _close(a, b, tolerance=1e-9):
+    return abs(a - b) <= tolerance * max(1.0, abs(a), abs(b))
+
+
+@pytest.mark.parametrize("discretization", ["interpolation", "collocation"])
+def test_polygon_stages_answer_as_the_lp(problem, monkeypatch, discretization):
+    rng = np.random.default_rng(7)
+    grid = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0.0, 1.0, 28)]))
+    fast = build_stages(problem, "lpp", grid, discretization)
+    slow = _lp_stages(problem, monkeypatch, grid, discretization)
+    assert all(isinstance(stage, PolygonStage) for stage in fast)
+    assert all(isinstance(stage, LppStage) for stage in slow)
+    compared = 0
+    for i in rng.choice(len(grid), 12, replace=False):
+        top_fast, top_slow = fast[i].max_x(), slow[i].max_x()
+        assert _close(top_fast, top_slow), (i, top_fast, top_slow)
+        for _ in range(3):
+            band = tuple(np.sort(rng.uniform(0.0, 1.5 * top_slow, 2)))
+            found_fast, found_slow = fast[i].x_range(band), slow[i].x_range(band)
+            assert (found_fast is None) == (found_slow is None), (i, band, found_fast, found_slow)
+            if found_slow is None:
+                continue
+            assert _close(found_fast[0], found_slow[0]) and _close(found_fast[1], found_slow[1])
+            x = rng.uniform(*found_slow)
+            step_fast, step_slow = fast[i].u_bounds(x, band), slow[i].u_bounds(x, band)
+            assert _close(step_fast.u_min, step_slow.u_min) and _close(step_fast.u_max, step_slow.u_max)
+            if discretization == "collocation":  # (with interpolation the polygon keeps x + 2 delta u >= 0)
+                free_fast, free_slow = fast[i].u_bounds(x), slow[i].u_bounds(x)
+                assert _close(free_fast.u_min, free_slow.u_min) and _close(free_fast.u_max, free_slow.u_max)
+            compared += 1
+        above = 1.01 * top_slow + 1e-6
+        assert fast[i].u_bounds(above) is None and slow[i].u_bounds(above) is None
+    assert compared >= 10
+
+
+@pytest.mark.parametrize("integrator", ["reachability", "switching"])
+def test_plans_equal_the_lp_route(problem, monkeypatch, integrator):
+    grid = np.linspace(0.0, 1.0, 40)
+    fast = plan(problem.scenario, "lpp", integrator, gridpoints=grid, problem=problem)
+    with monkeypatch.context() as patch:
+        patch.setattr(problem, "lpp_half_planes", lambda coefficients: None)
+        patch.setattr(problem, "lpp_rows", lambda coefficients: None)
+        slow = plan(problem.scenario, "lpp", integrator, gridpoints=grid, problem=problem)
+    assert fast.refinements == slow.refinements
+    np.testing.assert_allclose(fast.sdot, slow.sdot, rtol=1e-9, atol=1e-9)
+    assert _close(fast.traversal_time, slow.traversal_time)
+    assert _close(fast.torque_ratio, slow.torque_ratio)
+
+
+def test_torque_ratios_equal_the_lp(problem):
+    """The closed form of the least torque ratio against TorqueRatioProgram, inside and outside
+    the admissible set (and where no wrenches within the internal-force limits exist: inf)."""
+    rng = np.random.default_rng(3)
+    s = rng.uniform(0.0, 1.0, 40)
+    coefficients = problem.dynamics.evaluate_many(s)
+    x = rng.uniform(0.0, 60.0, s.size)
+    u = rng.uniform(-150.0, 150.0, s.size)
+    ratios, joints = circuits.torque_ratios(*problem.lpp_circuits(coefficients), x, u)
+    program = problem.torque_ratio_program()
+    for k in range(s.size):
+        found = program.ratio(coefficients[k], x[k], u[k])
+        if found is None:
+            assert ratios[k] == np.inf
+            continue
+        assert _close(ratios[k], found[0], 1e-8), (k, ratios[k], found[0])
+        # The joint named is at the ratio in the LP's optimum too (every row of the binding circuit is).
+        excess = np.abs(found[1]) / problem.torque_limits
+        assert _close(excess[joints[k]], ratios[k], 1e-6) or found[0] == 0.0
+
+
+def test_wrenches_exist_as_the_lp_finds():
+    """On a turning path the internal-force limits of 5.2 (|f_n|, |m_b| <= 10 per arm) cannot
+    always supply P: the closed form and the LP agree on where."""
+    problem = CmmsProblem(paper_scenario("5.2"), path=TurningArc())
+    rng = np.random.default_rng(5)
+    s = rng.uniform(0.0, 1.0, 60)
+    coefficients = problem.dynamics.evaluate_many(s)
+    x, u = rng.uniform(0.0, 400.0, s.size), rng.uniform(-800.0, 800.0, s.size)
+    exist = circuits.wrenches_exist(problem.lpp_rows(coefficients), x, u)
+    program = problem.torque_ratio_program()
+    found = np.array([program.ratio(coefficients[k], x[k], u[k]) is not None for k in range(s.size)])
+    np.testing.assert_array_equal(exist, found)
+    assert 0 < found.sum() < s.size  # both kinds of sample were drawn
+
+
+def _feasible_by_lp(rows, k, u, x):
+    """Whether some z satisfies point k's slab rows at (u, x): an LP, for the Farkas cross-check."""
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(rows.G.shape[2])
+    value = rows.offset[k] + rows.u_coef[k] * u + rows.x_coef[k] * x
+    prog.AddLinearConstraint(rows.G[k], rows.lower - value, rows.upper - value, z)
+    return ClpSolver().Solve(prog).is_success()
+
+
+def test_half_planes_are_the_projection_of_random_slabs():
+    """Farkas' lemma on random slab systems: a point satisfies every circuit's half-planes
+    exactly where the LP finds wrench coordinates z (away from the boundary)."""
+    rng = np.random.default_rng(11)
+    m, count, rank = 4, 7, 3
+    upper = rng.uniform(0.5, 2.0, count)
+    lower = np.concatenate([-upper[:4], -rng.uniform(0.5, 2.0, 3)])  # torque rows are symmetric
+    rows = circuits.SlabRows(rng.normal(size=(m, count)), rng.normal(size=(m, count)),
+                             rng.normal(size=(m, count)), rng.normal(size=(m, count, rank)),
+                             lower, upper, np.array([0, 1, 2, 3, -1, -1, -1]))
+    found = circuits.circuits(rows)
+    assert found.complete.all()
+    G_S = rows.G[:, found.support]  # (m, C, r + 1, r)
+    np.testing.assert_allclose(np.einsum("mck,mckr->mcr", found.weights, G_S), 0.0, atol=1e-12)
+    planes = circuits.half_planes(rows, found)
+    agreed = 0
+    for k in range(m):
+        for u, x in rng.uniform(-3.0, 3.0, (60, 2)):
+            slack = planes[k, :, 2] - planes[k, :, 0] * u - planes[k, :, 1] * x
+            if np.min(np.abs(slack)) < 1e-6:
+                continue
+            assert (slack.min() > 0) == _feasible_by_lp(rows, k, u, x), (k, u, x)
+            agreed += 1
+    assert agreed > 150
+
+
+def test_a_rank_drop_marks_the_circuits_incomplete():
+    G = np.zeros((2, 4, 2))
+    G[0] = [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, -1.0]]
+    G[1] = [[1.0, 0.0], [2.0, 0.0], [3.0, 0.0], [-1.0, 0.0]]  # rank 1 at the second point
+    rows = circuits.SlabRows(np.zeros((2, 4)), np.ones((2, 4)), np.ones((2, 4)), G, -np.ones(4), np.ones(4),
+                             np.arange(4))
+    np.testing.assert_array_equal(circuits.circuits(rows).complete, [True, False])
