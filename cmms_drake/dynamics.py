@@ -20,7 +20,9 @@ Jacobian, the moment part of F_i is zero and B_i = [[I, S_i], [0, I]] with S_i
 the cross-product matrix of r_i (grasp point from the centre of mass).
 """
 
+import contextlib
 import threading
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -80,6 +82,44 @@ class DynamicsCoefficients(NamedTuple):
         return np.concatenate([J.T @ F for J, F in zip(self.J, wrenches)])
 
 
+class CoefficientSeries(Sequence):
+    """The :class:`DynamicsCoefficients` of m points, stacked: a sequence of them (built on
+    indexing) whose fields are also arrays with a leading axis m, for vectorized consumers:
+    ``s`` (m,); ``q``, ``dq``, ``ddq``, ``a``, ``b``, ``g`` (m, n); ``J``, each arm's (m, 6, n_i);
+    ``B`` (m, K, 6, 6); ``H``, ``c_v``, ``c_g`` (m, 6); ``path_frame`` (m, 6, 6); ``slices`` as in
+    DynamicsCoefficients.
+    """
+
+    _FIELDS = DynamicsCoefficients._fields[:-1]
+
+    def __init__(self, slices, **fields):
+        self.slices = slices
+        for name in self._FIELDS:
+            setattr(self, name, fields[name])
+
+    def __len__(self):
+        return self.s.shape[0]
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return self.take(np.arange(len(self))[i])
+        values = {name: getattr(self, name)[i] for name in self._FIELDS if name != "J"}
+        return DynamicsCoefficients(J=tuple(J[i] for J in self.J), slices=self.slices, **values)
+
+    def take(self, index):
+        """The series at the points ``index`` (k,) (repeats allowed)."""
+        index = np.asarray(index, dtype=int)
+        values = {name: getattr(self, name)[index] for name in self._FIELDS if name != "J"}
+        return CoefficientSeries(self.slices, J=tuple(J[index] for J in self.J), **values)
+
+    @classmethod
+    def of(cls, coefficients, slices):
+        """The series of a list of :class:`DynamicsCoefficients` (at least one)."""
+        values = {name: np.array([getattr(c, name) for c in coefficients]) for name in cls._FIELDS if name != "J"}
+        J = tuple(np.array([c.J[k] for c in coefficients]) for k in range(len(slices)))
+        return cls(slices, J=J, **values)
+
+
 def skew(r):
     """Cross-product matrix of ``r`` (3,): skew(r) @ f = r x f."""
     return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
@@ -130,6 +170,7 @@ class PathDynamics:
         self.context = self.plant.CreateDefaultContext()
         #: Serializes the use of ``context`` (and of a CmmsProblem's programs) across threads.
         self.lock = threading.RLock()
+        self._memo = None
         self.slices = self.model.joint_slices()
         self.joint_path = SystemJointPath([self._arm_path(k) for k in range(self.system.num_arms)])
         self.joint_path.check_reachable()
@@ -169,10 +210,26 @@ class PathDynamics:
         return self.evaluate_many([check_path_parameter(s)])[0]
 
     def evaluate_many(self, s):
-        """A list of :class:`DynamicsCoefficients`, one per value of ``s`` (m,), in [0, 1]."""
-        s = np.array([check_path_parameter(value) for value in np.atleast_1d(s)])
+        """The :class:`CoefficientSeries` at the values of ``s`` (m,), in [0, 1]."""
+        s = check_path_parameters(s)
         with self.lock:
-            return self._evaluate_many(s)
+            if self._memo is None:
+                return self._evaluate_many(s)
+            key = s.tobytes()
+            if key not in self._memo:
+                self._memo[key] = self._evaluate_many(s)
+            return self._memo[key]
+
+    @contextlib.contextmanager
+    def remembered(self):
+        """Hold the lock, and within the block answer a repeated ``s`` of :meth:`evaluate_many`
+        from memory (one plan's evaluations: its stages, its checks); forgotten after."""
+        with self.lock:
+            outer, self._memo = self._memo, {} if self._memo is None else self._memo
+            try:
+                yield self
+            finally:
+                self._memo = outer
 
     def _evaluate_many(self, s):
         points = self.pose_path.evaluate_many(s)
@@ -181,8 +238,8 @@ class PathDynamics:
         frames = wrench_frames(self.pose_path.path_frames(points))
         if self._symbolic is not None:
             c = self._symbolic.evaluate(joints.q, points.R, points.p, V1, V2)
-            rows = zip(s, joints.q, joints.dq, joints.ddq, c.a, c.b, c.g, zip(*c.J), c.B, c.H, c.c_v, c.c_g, frames)
-            return [DynamicsCoefficients(*row, self.slices) for row in rows]
+            return CoefficientSeries(self.slices, s=s, q=joints.q, dq=joints.dq, ddq=joints.ddq, a=c.a, b=c.b,
+                                     g=c.g, J=c.J, B=c.B, H=c.H, c_v=c.c_v, c_g=c.c_g, path_frame=frames)
         B = np.tile(np.eye(6), (self.system.num_arms, 1, 1))
         arm, bar = self._arm_v, self._bar_v
         result = []
@@ -192,7 +249,7 @@ class PathDynamics:
             result.append(DynamicsCoefficients(
                 s[k], joints.q[k], joints.dq[k], joints.ddq[k], a_all[arm], b_all[arm], g_all[arm], J, B_k,
                 a_all[bar], b_all[bar], g_all[bar], frames[k], self.slices))
-        return result
+        return CoefficientSeries.of(result, self.slices)
 
     def _set_positions(self, context, q, X_WO):
         positions = self.plant.GetPositions(context).copy()
@@ -277,6 +334,16 @@ def check_corners(path, num_samples=CORNER_SAMPLES):
             f"the path's velocity V = [w; p'] jumps by {jump:.3g} (of {scale:.3g}) at s = {0.5 * (low + high):.6g}: "
             "a corner, which the planner would pass at full speed; split the path there and plan "
             "each piece to rest (sdot_end=0), or smooth the corner")
+
+
+def check_path_parameters(s):
+    """``s`` as a 1-D float array in [0, 1], or the package's error (see check_path_parameter)."""
+    values = np.atleast_1d(s)
+    if values.dtype.kind == "f" and values.ndim == 1:
+        if not np.all((values >= 0.0) & (values <= 1.0)):  # NaN fails too
+            check_path_parameter(values[~((values >= 0.0) & (values <= 1.0))][0])
+        return values.astype(float, copy=True)
+    return np.array([check_path_parameter(value) for value in values.ravel()])
 
 
 def check_speed(sdot, s=None):

@@ -35,11 +35,10 @@ class Profile(NamedTuple):
 def controllable_sets(stages, gridpoints, x_end):
     """Backward pass: K_i for i = N..0 (shape (N + 1, 2)); raises InfeasibleError."""
     N = len(gridpoints) - 1
-    K = np.empty((N + 1, 2))
     if stages[N].u_bounds(x_end) is None:
         raise InfeasibleError(f"the end speed sdot^2 = {x_end:.6g} is not admissible at s = "
                               f"{gridpoints[N]:.6g}", float(gridpoints[N]), float(np.sqrt(x_end)))
-    K[N] = x_end
+    K = [(float(x_end), float(x_end))] * (N + 1)
     for i in range(N - 1, -1, -1):
         step = stages[i].x_range(K[i + 1])
         if step is None:
@@ -47,8 +46,8 @@ def controllable_sets(stages, gridpoints, x_end):
                 f"from no speed at s = {gridpoints[i]:.6g} can the arms still brake (or hold the "
                 "object) within their limits to reach the end speed: the path cannot be traversed",
                 float(gridpoints[i]), None)
-        K[i] = step
-    return K
+        K[i] = (float(step[0]), float(step[1]))
+    return np.array(K)
 
 
 def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
@@ -65,22 +64,24 @@ def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
             f"controllable set [{K[0, 0]:.6g}, {K[0, 1]:.6g}]: the end cannot be reached from it",
             float(gridpoints[0]), float(np.sqrt(max(x_start, 0.0))))
     N = len(gridpoints) - 1
-    x, u, alpha = np.empty(N + 1), np.empty(N), []
-    x[0] = np.clip(x_start, *K[0])
+    x, u, alpha = [0.0] * (N + 1), [0.0] * N, []
+    grid, sets = gridpoints.tolist(), K.tolist()  # floats: the loop is Python's
+    x[0] = min(max(float(x_start), sets[0][0]), sets[0][1])
     for i in range(N):
-        step = stages[i].u_bounds(x[i], K[i + 1], sides=(+1,))
+        step = stages[i].u_bounds(x[i], sets[i + 1], sides=(+1,))
         if step is None:
-            raise InfeasibleError(f"forward pass lost the controllable set at s = {gridpoints[i]:.6g}",
-                                  float(gridpoints[i]), float(np.sqrt(x[i])))
-        delta = gridpoints[i + 1] - gridpoints[i]
-        x[i + 1] = np.clip(x[i] + 2.0 * delta * step.u_max, *K[i + 1])
+            raise InfeasibleError(f"forward pass lost the controllable set at s = {grid[i]:.6g}",
+                                  grid[i], float(np.sqrt(x[i])))
+        delta = grid[i + 1] - grid[i]
+        x[i + 1] = min(max(x[i] + 2.0 * delta * step.u_max, sets[i + 1][0]), sets[i + 1][1])
         u[i] = (x[i + 1] - x[i]) / (2.0 * delta)
         # Where the next controllable set, not a limit, caps sddot, a split method's optimum is
         # flat over the alphas that reach the cap; split_at takes the one nearest the limit's.
-        cap = (K[i + 1, 1] - x[i]) / (2.0 * delta)
+        cap = (sets[i + 1][1] - x[i]) / (2.0 * delta)
         clipped = abs(u[i] - step.u_max) > 1e-9 * max(1.0, abs(step.u_max)) \
             or abs(step.u_max - cap) <= 1e-9 * max(1.0, abs(cap))
         alpha.append(stages[i].split_at(x[i], u[i]) if clipped else step.alpha_max)
+    x, u = np.array(x), np.array(u)
     return Profile(gridpoints, x, u, stage_splits(alpha), K)
 
 
