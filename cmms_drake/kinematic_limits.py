@@ -32,23 +32,26 @@ class KinematicLimits(NamedTuple):
 
 
 def kinematic_rows(coefficients, limits):
-    """The velocity and acceleration rows at one path point, as alpha-free :class:`StageRows`.
+    """The velocity and acceleration rows at one path point (or m), as alpha-free :class:`StageRows`.
 
     Args:
-        coefficients: :class:`~cmms_drake.dynamics.DynamicsCoefficients` (uses q', q'').
+        coefficients: :class:`~cmms_drake.dynamics.DynamicsCoefficients` (uses q', q''), or a
+            :class:`~cmms_drake.dynamics.CoefficientSeries` (rows of shape (m, rows)).
         limits: :class:`KinematicLimits`; only joints with a finite limit give a row.
 
     Returns:
-        StageRows of m rows (velocity rows first): value = a0 u + p0 x within [lower, upper].
+        StageRows of the rows (velocity rows first): value = a0 u + p0 x within [lower, upper].
     """
     v = np.flatnonzero(np.isfinite(limits.velocity))
     a = np.flatnonzero(np.isfinite(limits.acceleration))
     dq, ddq = coefficients.dq, coefficients.ddq
-    zero = np.zeros(v.size + a.size)
+    zero = np.zeros(dq.shape[:-1] + (v.size + a.size,))
+    bounds = lambda values: np.broadcast_to(values, zero.shape)
     return StageRows(
-        a0=np.concatenate([np.zeros(v.size), dq[a]]), a1=zero, p0=np.concatenate([dq[v] ** 2, ddq[a]]), p1=zero,
-        q0=zero, q1=zero, lower=np.concatenate([np.full(v.size, -np.inf), -limits.acceleration[a]]),
-        upper=np.concatenate([limits.velocity[v] ** 2, limits.acceleration[a]]))
+        a0=np.concatenate([np.zeros(dq.shape[:-1] + (v.size,)), dq[..., a]], axis=-1), a1=zero,
+        p0=np.concatenate([dq[..., v] ** 2, ddq[..., a]], axis=-1), p1=zero, q0=zero, q1=zero,
+        lower=bounds(np.concatenate([np.full(v.size, -np.inf), -limits.acceleration[a]])),
+        upper=bounds(np.concatenate([limits.velocity[v] ** 2, limits.acceleration[a]])))
 
 
 def kinematic_ratios(dq, ddq, sdot, sddot, limits):

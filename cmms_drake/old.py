@@ -107,7 +107,8 @@ def stage_rows(coefficients, internal_wrenches, torque_limits, shares=TWO_ARMS):
     """:class:`StageRows` of eq. (21) with rigid contact: arm i carries share_i(alpha) P + eps_i.
 
     Args:
-        coefficients: :class:`~cmms_drake.dynamics.DynamicsCoefficients`.
+        coefficients: :class:`~cmms_drake.dynamics.DynamicsCoefficients` of one point, or a
+            :class:`~cmms_drake.dynamics.CoefficientSeries` of m (the rows then have shape (m, n)).
         internal_wrenches: eps_i of eq. (29), shape (K, 6) [m; f] in the world, summing to 0.
         torque_limits: shape (n,), N m (symmetric; inf where unbounded).
         shares: the :class:`ShareLine` (default: two arms, alpha for arm 1).
@@ -118,11 +119,14 @@ def stage_rows(coefficients, internal_wrenches, torque_limits, shares=TWO_ARMS):
     parts = []
     for J, rows, eps, base, direction in zip(c.J, c.slices, np.asarray(internal_wrenches), shares.base,
                                              shares.direction):
-        K, Yv, Yg = J.T @ c.H, J.T @ c.c_v, J.T @ c.c_g     # J_i^T H, J_i^T c_v, J_i^T c_g: (n_i,)
-        parts.append((c.a[rows] + base * K, direction * K, c.b[rows] + base * Yv, direction * Yv,
-                      c.g[rows] + J.T @ eps + base * Yg, direction * Yg))
+        # J_i^T H, J_i^T c_v, J_i^T c_g, J_i^T eps_i: (..., n_i)
+        K, Yv, Yg, E = (np.einsum("...fj,...f->...j", J, w) for w in (c.H, c.c_v, c.c_g, eps))
+        parts.append((c.a[..., rows] + base * K, direction * K, c.b[..., rows] + base * Yv, direction * Yv,
+                      c.g[..., rows] + E + base * Yg, direction * Yg))
     limits = np.asarray(torque_limits, dtype=float).ravel()
-    return StageRows(*(np.concatenate(kind) for kind in zip(*parts)), lower=-limits, upper=limits)
+    terms = [np.concatenate(kind, axis=-1) for kind in zip(*parts)]
+    bounds = np.broadcast_to(limits, terms[0].shape)
+    return StageRows(*terms, lower=-bounds, upper=bounds)
 
 
 def sheared(rows, delta):
@@ -131,8 +135,8 @@ def sheared(rows, delta):
 
 
 def stacked(*rows):
-    """One :class:`StageRows` holding all rows of ``rows`` (sharing alpha)."""
-    return StageRows(*(np.concatenate(parts) for parts in zip(*rows)))
+    """One :class:`StageRows` holding all rows of ``rows`` (sharing alpha; along the last axis)."""
+    return StageRows(*(np.concatenate(parts, axis=-1) for parts in zip(*rows)))
 
 
 def at_speed(rows, x):
