@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from pydrake.multibody.tree import MultibodyForces
 
-from cmms_drake import CmmsProblem, ObjectPath, PathPoint, build_plant, paper_scenario
+from cmms_drake import CmmsProblem, build_plant, paper_scenario
+from paths import TurningArc
 
 
 def random_motion(rng):
@@ -89,20 +90,6 @@ def test_soft_contact_maps_grasp_forces_to_the_centre_of_mass():
         # J_i is the tip's Jacobian: its point moves with the grasp point.
         point = dynamics.path.evaluate(0.4)
         np.testing.assert_allclose(c.J[arm][3:] @ c.dq[c.slices[arm]], [point.dp[0], 0, point.dp[1]], atol=1e-12)
-
-
-class TurningArc(ObjectPath):
-    """A curved path on which the bar turns: p(s) on a circle arc, theta(s) = 0.3 s^2."""
-
-    centre, radius = np.array([0.5, 0.9]), 0.25
-
-    def evaluate_many(self, s):
-        s = np.asarray(s, dtype=float)
-        phi = 2.0 + 0.8 * s
-        direction = np.stack([np.cos(phi), np.sin(phi)], axis=1)
-        tangent = np.stack([-np.sin(phi), np.cos(phi)], axis=1)
-        return PathPoint(self.centre + self.radius * direction, 0.8 * self.radius * tangent,
-                         -0.64 * self.radius * direction, 0.3 * s ** 2, 0.6 * s, np.full(s.size, 0.6))
 
 
 def test_curved_turning_path_equals_inverse_dynamics():

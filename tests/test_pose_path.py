@@ -10,28 +10,15 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose, PiecewiseQuaternionSlerp
 
 from cmms_drake.errors import CmmsError
-from cmms_drake.path import ObjectPath, PathPoint, StraightLinePath
+from cmms_drake.path import StraightLinePath
 from cmms_drake.plane import plane_to_world
 from cmms_drake.pose_path import (LinearPosePath, PiecewisePosePath, PlanarPosePath, PosePath, PosePoint,
                                   checked_points)
+from paths import TurningArc
 
 H = 1e-5
 # Interior values of s, away from the breaks of the piecewise paths below.
 S = np.array([0.05, 0.2, 0.33, 0.61, 0.9])
-
-
-class TurningArc(ObjectPath):
-    """A curved paper-plane path on which the object turns: theta(s) = 0.3 s^2 + 0.1."""
-
-    centre, radius = np.array([0.5, 0.9]), 0.25
-
-    def evaluate_many(self, s):
-        s = np.asarray(s, dtype=float)
-        phi = 2.0 + 0.8 * s
-        direction = np.stack([np.cos(phi), np.sin(phi)], axis=1)
-        tangent = np.stack([-np.sin(phi), np.cos(phi)], axis=1)
-        return PathPoint(self.centre + self.radius * direction, 0.8 * self.radius * tangent,
-                         -0.64 * self.radius * direction, 0.3 * s ** 2 + 0.1, 0.6 * s, np.full(s.size, 0.6))
 
 
 POSES = [RigidTransform(RollPitchYaw(0.1, 0.2, 0.3), [0.0, 0.0, 0.0]),
@@ -59,7 +46,7 @@ PATHS = {
     "linear": lambda: LinearPosePath([0.1, 0.2, 0.3], [0.6, -0.1, 0.9], RollPitchYaw(0.2, 0.1, 0.4).ToRotationMatrix(),
                                      axis=[1.0, 2.0, 0.5], angle=1.2),
     "planar-straight": lambda: PlanarPosePath(StraightLinePath([0.2, 0.9], [0.7, 1.4], theta=0.3)),
-    "planar-arc": lambda: PlanarPosePath(TurningArc()),
+    "planar-arc": lambda: PlanarPosePath(TurningArc(theta0=0.1)),
     "piecewise-cubic": lambda: PiecewisePosePath(cubic_pose()),
     "piecewise-linear": lambda: PiecewisePosePath(PiecewisePose.MakeLinear(TIMES, POSES)),
     "piecewise-split": lambda: PiecewisePosePath.from_trajectories(*split_trajectories()),
@@ -122,7 +109,7 @@ def test_linear_path_refuses_non_rotation_start(R0):
         LinearPosePath([0, 0, 0], [1, 0, 0], R0)
 
 
-@pytest.mark.parametrize("planar", [StraightLinePath([0.2, 0.9], [0.7, 1.4], theta=0.3), TurningArc()])
+@pytest.mark.parametrize("planar", [StraightLinePath([0.2, 0.9], [0.7, 1.4], theta=0.3), TurningArc(theta0=0.1)])
 def test_planar_pose_is_plane_to_world(planar):
     path = PlanarPosePath(planar)
     for s in S:
