@@ -46,7 +46,7 @@ def kinematic_rows(coefficients, limits):
     a = np.flatnonzero(np.isfinite(limits.acceleration))
     dq, ddq = coefficients.dq, coefficients.ddq
     zero = np.zeros(dq.shape[:-1] + (v.size + a.size,))
-    bounds = lambda values: np.broadcast_to(values, zero.shape)
+    bounds = lambda values: np.broadcast_to(values, zero.shape).copy()
     return StageRows(
         a0=np.concatenate([np.zeros(dq.shape[:-1] + (v.size,)), dq[..., a]], axis=-1), a1=zero,
         p0=np.concatenate([dq[..., v] ** 2, ddq[..., a]], axis=-1), p1=zero, q0=zero, q1=zero,

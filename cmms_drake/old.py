@@ -35,6 +35,8 @@ import numpy as np
 POLE_TOLERANCE = 1e-12
 #: Relative tolerance of g <= f at a candidate (f = g exactly at pinch corners).
 FEASIBILITY_TOLERANCE = 1e-9
+#: |A| <= this (|B| + |C|): the quadratic where two limit curves meet is linear.
+LINEAR_TOLERANCE = 1e-14
 
 
 class LoadSplitRows(NamedTuple):
@@ -125,8 +127,8 @@ def stage_rows(coefficients, internal_wrenches, torque_limits, shares=TWO_ARMS):
                       c.g[..., rows] + E + base * Yg, direction * Yg))
     limits = np.asarray(torque_limits, dtype=float).ravel()
     terms = [np.concatenate(kind, axis=-1) for kind in zip(*parts)]
-    bounds = np.broadcast_to(limits, terms[0].shape)
-    return StageRows(*terms, lower=-bounds, upper=bounds)
+    upper = np.broadcast_to(limits, terms[0].shape).copy()  # writable, as the compiled kernels take them
+    return StageRows(*terms, lower=-upper, upper=upper)
 
 
 def sheared(rows, delta):
@@ -245,7 +247,7 @@ def _quadratic_roots(A, B, C):
     with np.errstate(divide="ignore", invalid="ignore"):
         root = np.sqrt(B * B - 4.0 * A * C)  # NaN where the roots are complex
         q = -0.5 * (B + np.copysign(root, B))
-        linear = np.abs(A) <= 1e-14 * (np.abs(B) + np.abs(C))
+        linear = np.abs(A) <= LINEAR_TOLERANCE * (np.abs(B) + np.abs(C))
         return np.concatenate([np.where(linear, -C / B, q / A), C / q])
 
 

@@ -25,7 +25,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 from pydrake.solvers import SolutionResult
 
-from cmms_drake import old, polygons, simplex
+from cmms_drake import old, old_kernels, polygons, simplex
 
 #: sdot^2 above this (1/s^2) is treated as unbounded by the MVC search.
 MAX_X = 1e8
@@ -48,6 +48,12 @@ def _next_u_interval(x, delta, next_range):
     return (next_range[0] - x) / (2.0 * delta), (next_range[1] - x) / (2.0 * delta)
 
 
+def _bounds(result):
+    """A kernel's (found, y_min, y_max, alpha_min, alpha_max) as LoadSplitBounds, or None."""
+    found, *values = result
+    return old.LoadSplitBounds(*values) if found else None
+
+
 class SplitStage:
     """A stage of OLD (``alpha_range`` = (0, 1)) or of a fixed split (alpha, alpha).
 
@@ -59,29 +65,27 @@ class SplitStage:
     """
 
     def __init__(self, rows, delta, alpha_range):
-        self.rows, self.delta, self.alpha_range = rows, float(delta), tuple(alpha_range)
+        self.rows, self.delta, self.alpha_range = rows, float(delta), tuple(float(a) for a in alpha_range)
+        self._arrays = tuple(np.ascontiguousarray(part, dtype=float) for part in rows)
         self._mvc = None
 
-    def _solve(self, rows, low=-np.inf, high=np.inf):
-        """The extremes of the rows' variable within [low, high] over the load splits, or None."""
-        bounded = old.bounded(rows, low, high) if np.isfinite([low, high]).any() else rows
-        return old.optimal_load_distribution(bounded, self.alpha_range)
+    def _extremes_at_speed(self, x, low=-np.inf, high=np.inf):
+        """OLD's extreme sddot within [low, high] at sdot^2 = x (:class:`~cmms_drake.old.LoadSplitBounds`), or None."""
+        return _bounds(old_kernels.extremes_at_speed(*self._arrays, x, low, high, *self.alpha_range))
 
-    def _at_speed(self, x):
-        return old.at_speed(self.rows, x)
-
-    def _on_line(self, k):
-        return old.on_line(self.rows, self.delta, k)
+    def _extremes_on_line(self, k, low=-np.inf, high=np.inf):
+        """OLD's extreme sdot^2 within [low, high] on the line x + 2 delta u = k, or None."""
+        return _bounds(old_kernels.extremes_on_line(*self._arrays, self.delta, k, low, high, *self.alpha_range))
 
     def _split_near(self, x, u, side):
         """The admissible split for sddot u at sdot^2 x nearest ``side``, or ``side``."""
-        interval = old.alpha_interval(self._at_speed(x), u, self.alpha_range)
-        return side if interval is None else float(np.clip(side, *interval))
+        found, low, high = old_kernels.alphas_at_speed(*self._arrays, x, u, *self.alpha_range)
+        return float(np.clip(side, low, high)) if found else side
 
     def u_bounds(self, x, next_range=None, sides=(-1, +1)):
         """Exact OLD at sdot^2 = x with the extra row u in the interval reaching ``next_range``
         (both sides come from one search; ``sides`` is accepted for the planners' sake)."""
-        result = self._solve(self._at_speed(x), *_next_u_interval(x, self.delta, next_range))
+        result = self._extremes_at_speed(float(x), *_next_u_interval(x, self.delta, next_range))
         return None if result is None else StageStep(*result)
 
     def feasible(self, x, next_range=None):
@@ -99,7 +103,7 @@ class SplitStage:
         """
         faces = []
         for k in sorted(set(next_range)):
-            result = self._solve(self._on_line(k), 0.0, np.inf)
+            result = self._extremes_on_line(float(k), 0.0, np.inf)
             if result is not None:
                 faces.append((result.sddot_min, result.sddot_max))
         if faces:
@@ -188,20 +192,21 @@ class SimplexStage(SplitStage):
     """
 
     def __init__(self, rows, delta):
-        super().__init__(tuple(rows), delta, (0.0, 1.0))
+        self.rows, self.delta, self.alpha_range = tuple(rows), float(delta), (0.0, 1.0)
+        self._mvc = None
 
-    def _solve(self, rows, low=-np.inf, high=np.inf):
+    def _extremes_at_speed(self, x, low=-np.inf, high=np.inf):
+        return self._solve(simplex.at_speed(self.rows, x), low, high)
+
+    def _extremes_on_line(self, k, low=-np.inf, high=np.inf):
+        return self._solve(simplex.on_line(self.rows, self.delta, k), low, high)
+
+    def _solve(self, rows, low, high):
         result = simplex.simplex_load_distribution(rows, (low, high))
         return None if result is None else old.LoadSplitBounds(*result)
 
-    def _at_speed(self, x):
-        return simplex.at_speed(self.rows, x)
-
-    def _on_line(self, k):
-        return simplex.on_line(self.rows, self.delta, k)
-
     def _split_near(self, x, u, side):
-        shares = simplex.simplex_alphas(self._at_speed(x), u, target=side)
+        shares = simplex.simplex_alphas(simplex.at_speed(self.rows, x), u, target=side)
         return side if shares is None else shares
 
     def _row_sets(self):

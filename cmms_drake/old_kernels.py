@@ -1,0 +1,288 @@
+"""OLD's exact candidate search (:mod:`cmms_drake.old`), compiled: the same results, faster.
+
+:func:`optimal_load_distribution` and :func:`alpha_interval` are the functions of the same
+names in :mod:`cmms_drake.old` on the plain arrays of a :class:`~cmms_drake.old.LoadSplitRows`
+(``kernel(*rows, *alpha_range)``). The rows of eq. (23),
+
+    (a0_r + a1_r alpha) y + b0_r + b1_r alpha in [lower_r, upper_r],
+
+bound a variable y (u = sddot in 1/s^2, or x = sdot^2 in 1/s^2 for rows from
+:func:`~cmms_drake.old.on_line`) and the load share alpha. The search is old.py's: the pairwise
+meetings of the limit curves of eq. (31) in the alpha range, its ends and 0.5 are the candidates,
+the envelope [g, f] is evaluated at each, and ties go to the alpha nearest 0.5 (the smallest
+such alpha on exact ties, as np.argmin over the sorted candidates). Every floating-point
+operation is written in the numpy code's order, so the results are bit-identical to it
+(up to the sign of a zero alpha); NaN propagates as through np.min and np.max.
+
+The planners' stages (:class:`~cmms_drake.stages.SplitStage`) ask their questions through
+:func:`extremes_at_speed`, :func:`extremes_on_line` and :func:`alphas_at_speed`, which take a
+stage's :class:`~cmms_drake.old.StageRows` and apply :func:`~cmms_drake.old.at_speed`,
+:func:`~cmms_drake.old.on_line` and :func:`~cmms_drake.old.bounded` in compiled code.
+
+Coefficients should be finite float64; limits may be infinite. The kernels are compiled with
+numba (``cache=True``: the first call after an install compiles, in seconds, once for each kind of
+argument; a read-only array, such as the torque limits of a problem's rows, is another kind).
+The tolerances of :mod:`cmms_drake.old` are frozen into the compiled code: after changing them,
+delete this module's ``__pycache__/old_kernels*.nbi/.nbc`` files.
+"""
+
+import numpy as np
+from numba import njit
+
+from cmms_drake.old import FEASIBILITY_TOLERANCE, LINEAR_TOLERANCE, POLE_TOLERANCE
+
+
+@njit(cache=True, error_model="numpy")
+def _minimum(a, b):
+    """np.minimum of two floats: NaN if either is."""
+    return a if a <= b or a != a else b
+
+
+@njit(cache=True, error_model="numpy")
+def _maximum(a, b):
+    """np.maximum of two floats: NaN if either is."""
+    return a if a >= b or a != a else b
+
+
+@njit(cache=True, error_model="numpy")
+def _finite_abs(value):
+    """|value|, or 0 if it is infinite."""
+    return abs(value) if np.isfinite(value) else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _slack(upper):
+    """Absolute tolerance (N m) of a row at a pole, relative to its upper limit if finite."""
+    return FEASIBILITY_TOLERANCE * max(1.0, _finite_abs(upper))
+
+
+@njit(cache=True, error_model="numpy")
+def _kept_rows(a0, a1, b0, b1, lower, upper):
+    """(holds, kept): the indices (m,) of the rows other than constant ones (a0 = a1 = b1 = 0,
+    e.g. a joint speed limit at a fixed sdot^2); holds is False if one of those is violated
+    (old._without_constant_rows)."""
+    kept = np.empty(a0.size, dtype=np.int64)
+    m = 0
+    for r in range(a0.size):
+        if a0[r] == 0.0 and a1[r] == 0.0 and b1[r] == 0.0:
+            slack = _slack(upper[r])
+            if b0[r] < lower[r] - slack or b0[r] > upper[r] + slack:
+                return False, kept[:0]
+        else:
+            kept[m] = r
+            m += 1
+    return True, kept[:m]
+
+
+@njit(cache=True, error_model="numpy")
+def _curves(a0, a1, b0, b1, lower, upper, kept):
+    """Rows n0, n1, d0, d1 (shape (4, 2 m)) of the curves y = (n0 + n1 a) / (d0 + d1 a): curve k
+    is row kept[k % m] at its upper (k < m) or lower limit (old.candidate_alphas)."""
+    m = kept.size
+    curves = np.empty((4, 2 * m))
+    for k in range(2 * m):
+        r = kept[k % m]
+        curves[0, k] = (upper[r] if k < m else lower[r]) - b0[r]
+        curves[1, k] = -b1[r]
+        curves[2, k] = a0[r]
+        curves[3, k] = a1[r]
+    return curves
+
+
+@njit(cache=True, error_model="numpy")
+def _roots(A, B, C):
+    """The two real roots of A a^2 + B a + C, NaN if complex (old._quadratic_roots)."""
+    root = np.sqrt(B * B - 4.0 * A * C)
+    q = -0.5 * (B + np.copysign(root, B))
+    linear = abs(A) <= LINEAR_TOLERANCE * (abs(B) + abs(C))
+    return (-C / B if linear else q / A), C / q
+
+
+@njit(cache=True, error_model="numpy")
+def _candidates(a0, a1, b0, b1, lower, upper, kept, low, high):
+    """The candidate alphas (old.candidate_alphas), sorted and without repeats: shape (<= 4 m^2,).
+
+    old.py also takes roots up to 1e-12 outside the range and clips them in: copies of its ends,
+    which are candidates anyway.
+    """
+    if low == high:
+        return np.full(1, low)
+    curves = _curves(a0, a1, b0, b1, lower, upper, kept)
+    n0, n1, d0, d1 = curves[0], curves[1], curves[2], curves[3]
+    m = kept.size
+    alphas = np.empty(4 * m * (m - 1) + 3)
+    count = 0  # (appending through a helper function would cost more than the roots)
+    for i in range(2 * m):
+        if not np.isfinite(n0[i]):
+            continue  # an infinite limit draws no curve
+        for j in range(i + 1, 2 * m):
+            if j == i + m or not np.isfinite(n0[j]):  # j = i + m: the same row's other curve
+                continue
+            A = n1[i] * d1[j] - n1[j] * d1[i]
+            B = n0[i] * d1[j] + n1[i] * d0[j] - n0[j] * d1[i] - n1[j] * d0[i]
+            C = n0[i] * d0[j] - n0[j] * d0[i]
+            for alpha in _roots(A, B, C):
+                if low <= alpha <= high:  # NaN is not
+                    alphas[count] = alpha
+                    count += 1
+    for alpha in (low, 0.5, high):
+        if low <= alpha <= high:
+            alphas[count] = alpha
+            count += 1
+    alphas = alphas[:count]
+    alphas.sort()
+    unique = min(count, 1)
+    for k in range(1, count):
+        if alphas[k] != alphas[unique - 1]:
+            alphas[unique] = alphas[k]
+            unique += 1
+    return alphas[:unique]
+
+
+@njit(cache=True, error_model="numpy")
+def _envelopes(a0, a1, b0, b1, lower, upper, kept, alphas):
+    """f = min_r f_r and g = max_r g_r (eq. 30-31) at each of ``alphas`` (k,): two arrays (k,),
+    1/s^2 (old.limit_curves). The loop over the alphas calls nothing, so it vectorizes."""
+    f, g = np.full(alphas.size, np.inf), np.full(alphas.size, -np.inf)
+    for r in kept:
+        a0_r, a1_r, b0_r, b1_r, lower_r, upper_r = a0[r], a1[r], b0[r], b1[r], lower[r], upper[r]
+        slack = _slack(upper_r)
+        for k in range(alphas.size):
+            rho = a0_r + a1_r * alphas[k]
+            bias = b0_r + b1_r * alphas[k]
+            at_lower = (lower_r - bias) / rho
+            at_upper = (upper_r - bias) / rho
+            f_r, g_r = (at_upper, at_lower) if rho > 0 else (at_lower, at_upper)
+            if abs(rho) <= POLE_TOLERANCE:  # a pole: the row bounds alpha alone
+                inside = bias >= lower_r - slack and bias <= upper_r + slack
+                f_r, g_r = (np.inf, -np.inf) if inside else (-np.inf, np.inf)
+            f[k], g[k] = _minimum(f[k], f_r), _maximum(g[k], g_r)
+    return f, g
+
+
+@njit(cache=True, error_model="numpy")
+def _best(alphas, values, sign, count):
+    """Index of the alpha nearest 0.5 (the first on exact ties) among the first ``count`` whose
+    sign * value ties with the largest (old._best)."""
+    best = -np.inf
+    for k in range(count):
+        best = max(best, sign * values[k])
+    # an infinite best ties only with itself (the values hold no NaN)
+    threshold = best - FEASIBILITY_TOLERANCE * max(1.0, abs(best)) if np.isfinite(best) else best
+    chosen, distance = 0, np.inf
+    for k in range(count):
+        if sign * values[k] >= threshold and abs(alphas[k] - 0.5) < distance:
+            chosen, distance = k, abs(alphas[k] - 0.5)
+    return chosen
+
+
+@njit(cache=True, error_model="numpy")
+def optimal_load_distribution(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high):
+    """OLD's extremes of y over alpha in [alpha_low, alpha_high] (old.optimal_load_distribution).
+
+    Args:
+        a0, a1, b0, b1, lower, upper: the rows, each shape (n,) float64 (N m; a0, a1 per unit y).
+        alpha_low, alpha_high: the alpha range, alpha_low <= alpha_high; equal for a fixed split.
+
+    Returns:
+        (found, y_min, y_max, alpha_min, alpha_max): the extreme values of y (1/s^2) and the
+        alphas attaining them; found is False (and the rest NaN) if no alpha admits any y.
+
+    Raises:
+        ValueError: every row is constant (a0 = a1 = b1 = 0) and holds, as old.py's reduction
+            over no rows does.
+    """
+    holds, kept = _kept_rows(a0, a1, b0, b1, lower, upper)
+    if not holds:
+        return False, np.nan, np.nan, np.nan, np.nan
+    if kept.size == 0:
+        raise ValueError("zero-size array to reduction operation minimum which has no identity")
+    alphas = _candidates(a0, a1, b0, b1, lower, upper, kept, float(alpha_low), float(alpha_high))
+    f, g = _envelopes(a0, a1, b0, b1, lower, upper, kept, alphas)
+    count = 0  # feasible candidates, moved to the front
+    for k in range(alphas.size):
+        scale = max(1.0, max(_finite_abs(f[k]), _finite_abs(g[k])))
+        if g[k] <= f[k] + FEASIBILITY_TOLERANCE * scale:
+            alphas[count], f[count], g[count] = alphas[k], f[k], g[k]
+            count += 1
+    if count == 0:
+        return False, np.nan, np.nan, np.nan, np.nan
+    i_max = _best(alphas, f, 1.0, count)
+    i_min = _best(alphas, g, -1.0, count)
+    return True, g[i_min], f[i_max], alphas[i_min], alphas[i_max]
+
+
+@njit(cache=True, error_model="numpy")
+def alpha_interval(a0, a1, b0, b1, lower, upper, value, alpha_low, alpha_high):
+    """The alphas in [alpha_low, alpha_high] that admit y = ``value`` (old.alpha_interval).
+
+    Args:
+        a0, a1, b0, b1, lower, upper: the rows, each shape (n,) float64.
+        value: y (1/s^2).
+        alpha_low, alpha_high: the alpha range, alpha_low <= alpha_high.
+
+    Returns:
+        (found, low, high): the interval of alpha; found is False (and low, high NaN) if empty.
+
+    Raises:
+        ValueError: no rows, as old.py's reduction over them does.
+    """
+    if a0.size == 0:
+        raise ValueError("zero-size array to reduction operation maximum which has no identity")
+    starts, ends = -np.inf, np.inf  # max of the rows' lower ends of alpha, min of the upper
+    for r in range(a0.size):
+        slope = a1[r] * value + b1[r]
+        rest = a0[r] * value + b0[r]
+        tolerance = FEASIBILITY_TOLERANCE * _maximum(1.0, abs(upper[r]))
+        if abs(slope) <= POLE_TOLERANCE:
+            if rest < lower[r] - tolerance or rest > upper[r] + tolerance:
+                return False, np.nan, np.nan
+            continue
+        first, second = (lower[r] - rest) / slope, (upper[r] - rest) / slope
+        if second < first or first != first:  # np.sort: ascending, NaN last
+            first, second = second, first
+        starts = _maximum(starts, first - tolerance / abs(slope))
+        ends = _minimum(ends, second + tolerance / abs(slope))
+    low, high = float(alpha_low), float(alpha_high)
+    if starts > low:
+        low = starts
+    if ends < high:
+        high = ends
+    if low <= high:
+        return True, low, high
+    return False, np.nan, np.nan
+
+
+@njit(cache=True, error_model="numpy")
+def _with_bounds(a0, a1, b0, b1, lower, upper, low, high):
+    """The rows and, if ``low`` or ``high`` is finite, one more, low <= y <= high (old.bounded)."""
+    if not (np.isfinite(low) or np.isfinite(high)):
+        return a0, a1, b0, b1, lower, upper
+    n = a0.size
+    rows = np.zeros((6, n + 1))
+    rows[0, :n], rows[1, :n], rows[2, :n], rows[3, :n], rows[4, :n], rows[5, :n] = a0, a1, b0, b1, lower, upper
+    rows[0, n], rows[4, n], rows[5, n] = 1.0, low, high
+    return rows[0], rows[1], rows[2], rows[3], rows[4], rows[5]
+
+
+@njit(cache=True, error_model="numpy")
+def extremes_at_speed(a0, a1, p0, p1, q0, q1, lower, upper, x, low, high, alpha_low, alpha_high):
+    """:func:`optimal_load_distribution` of a stage's rows (old.StageRows, each (n,)) at
+    sdot^2 = x (old.at_speed), with low <= sddot <= high (old.bounded): the planners' question."""
+    b0, b1 = p0 * x + q0, p1 * x + q1
+    return optimal_load_distribution(*_with_bounds(a0, a1, b0, b1, lower, upper, low, high), alpha_low, alpha_high)
+
+
+@njit(cache=True, error_model="numpy")
+def extremes_on_line(a0, a1, p0, p1, q0, q1, lower, upper, delta, k, low, high, alpha_low, alpha_high):
+    """:func:`optimal_load_distribution` of a stage's rows in sdot^2 on the line x + 2 delta u = k
+    (old.on_line; delta > 0), with low <= sdot^2 <= high."""
+    h = 0.5 / delta
+    return optimal_load_distribution(*_with_bounds(p0 - h * a0, p1 - h * a1, q0 + h * k * a0, q1 + h * k * a1,
+                                                   lower, upper, low, high), alpha_low, alpha_high)
+
+
+@njit(cache=True, error_model="numpy")
+def alphas_at_speed(a0, a1, p0, p1, q0, q1, lower, upper, x, u, alpha_low, alpha_high):
+    """:func:`alpha_interval` of a stage's rows at sdot^2 = x for sddot = u."""
+    return alpha_interval(a0, a1, p0 * x + q0, p1 * x + q1, lower, upper, u, alpha_low, alpha_high)
