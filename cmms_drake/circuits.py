@@ -30,6 +30,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 #: Singular values of G below this share of its largest are taken as zero (its rank).
 RANK_TOLERANCE = 1e-10
@@ -62,14 +63,28 @@ class SlabRows(NamedTuple):
 
 
 class Circuits(NamedTuple):
-    """The circuits of G at m points: ``support`` (C, r + 1) row indices, ``weights`` (m, C, r + 1)
-    the null vector of each (lambda^T G_S = 0; all zero where the rows have rank < r there).
-    ``complete`` (m,) is False at points where G itself has rank < r: their circuits are smaller
-    sets, which the LP must stand in for."""
+    """The circuits of G at m points and what each makes of the rows.
+
+    Attributes:
+        support: (C, r + 1) row indices of each circuit.
+        weights: (m, C, r + 1) its null vector lambda (lambda^T G_S = 0; all zero where the
+            rows have rank < r there).
+        complete: (m,) False at points where G itself has rank < r: their circuits are smaller
+            sets, which the LP must stand in for.
+        offset, u_coef, x_coef: (m, C) lambda^T of the rows' offsets and coefficients.
+        per_ratio: (m, C) sum |lambda_j| tau_j^+ over its torque rows.
+        low, high: (m, C) sum min and max of lambda_j lower_j, lambda_j upper_j over its other rows.
+    """
 
     support: np.ndarray
     weights: np.ndarray
     complete: np.ndarray
+    offset: np.ndarray
+    u_coef: np.ndarray
+    x_coef: np.ndarray
+    per_ratio: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
 
 
 def slab_rows(coefficients, torque_limits, internal_bounds=None):
@@ -141,14 +156,41 @@ def _unit_rows(rows):
 
 @functools.lru_cache(maxsize=None)
 def _subsets(rows, rank):
-    """The (rank + 1)-subsets of ``rows`` (C, rank + 1), the rank-subsets (D, rank) and, for each
-    circuit and member k, the index of its minor without k (C, rank + 1)."""
-    circuits = np.array(list(itertools.combinations(range(rows), rank + 1)), dtype=int).reshape(-1, rank + 1)
-    minors = list(itertools.combinations(range(rows), rank))
-    where = {subset: i for i, subset in enumerate(minors)}
-    index = np.array([[where[tuple(np.delete(c, k))] for k in range(rank + 1)] for c in circuits],
+    """The (rank + 1)-subsets of ``rows`` (C, rank + 1) and, for each circuit and member k, the
+    index of its minor without k among the rank-subsets (C, rank + 1); and the tables of
+    :func:`_minors`: every subset of size 0 .. rank (T, rank; -1 padded; by size, then
+    lexicographic), each one's subsets without each member (T, rank) and where each size starts."""
+    levels = [list(itertools.combinations(range(rows), k)) for k in range(rank + 2)]
+    where = [{subset: i for i, subset in enumerate(level)} for level in levels]
+    circuits = np.array(levels[rank + 1], dtype=int).reshape(-1, rank + 1)
+    index = np.array([[where[rank][c[:k] + c[k + 1:]] for k in range(rank + 1)] for c in levels[rank + 1]],
                      dtype=int).reshape(-1, rank + 1)
-    return circuits, np.array(minors, dtype=int).reshape(-1, rank), index
+    starts = np.cumsum([0] + [len(level) for level in levels[:rank + 1]])
+    members, drops = np.full((starts[-1], max(rank, 1)), -1), np.full((starts[-1], max(rank, 1)), -1)
+    for k, level in enumerate(levels[:rank + 1]):
+        for i, subset in enumerate(level):
+            members[starts[k] + i, :k] = subset
+            drops[starts[k] + i, :k] = [starts[k - 1] + where[k - 1][subset[:p] + subset[p + 1:]] for p in range(k)]
+    return circuits, index, members, drops, starts
+
+
+@njit(cache=True)
+def _minors(G, members, drops, starts):
+    """Every minor of G's first k columns and k of its rows, k = 0 .. r, for each point, by
+    Laplace expansion along column k - 1 (about C(rows, k) k products a size): (m, T), in the
+    order of the tables of :func:`_subsets`."""
+    m, rank = G.shape[0], G.shape[2]
+    minors = np.empty((m, members.shape[0]))
+    for point in range(m):
+        minors[point, 0] = 1.0
+        for k in range(1, rank + 1):
+            for t in range(starts[k], starts[k + 1]):
+                total = 0.0
+                for p in range(k):
+                    sign = 1.0 if (p + k - 1) % 2 == 0 else -1.0
+                    total += sign * G[point, members[t, p], k - 1] * minors[point, drops[t, p]]
+                minors[point, t] = total
+    return minors
 
 
 def circuit_count(rows):
@@ -157,52 +199,46 @@ def circuit_count(rows):
 
 
 def circuits(rows):
-    """The :class:`Circuits` of the slab rows' G (scaled per row by :func:`_unit_rows`)."""
+    """The :class:`Circuits` of the slab rows' G (their minors on rows scaled to unit G norm)."""
     m, count, rank = rows.G.shape
-    support, minors, index = _subsets(count, rank)
-    if support.shape[0] == 0:
-        return Circuits(support, np.zeros((m, 0, rank + 1)), np.full(m, rank == count))
+    support, index, members, drops, starts = _subsets(count, rank)
     scale = _unit_rows(rows)
-    determinants = _determinants((rows.G * scale[:, :, None])[:, minors])
-    signs = (-1.0) ** np.arange(rank + 1)
-    weights = determinants[:, index] * signs  # (m, C, r + 1): lambda^T G_S = 0 for the scaled rows
-    largest = np.abs(weights).max(axis=2, keepdims=True)
-    weights = np.where(largest > MINOR_TOLERANCE, weights / np.maximum(largest, 1e-300), 0.0)
-    complete = np.abs(determinants).max(axis=1) > MINOR_TOLERANCE
-    return Circuits(support, weights * scale[:, support], complete)  # back to the rows as they are
+    minors = _minors(np.ascontiguousarray(rows.G * scale[:, :, None]), members, drops, starts)[:, starts[rank]:]
+    complete = np.abs(minors).max(axis=1) > MINOR_TOLERANCE if support.shape[0] else np.full(m, rank == count)
+    weights, sums = _circuit_terms(minors, index, support, scale, *(np.ascontiguousarray(values) for values in (
+        rows.offset, rows.u_coef, rows.x_coef)), rows.lower, rows.upper, rows.torque)
+    return Circuits(support, weights, complete, *sums)
 
 
-def _determinants(matrices):
-    """det of (..., r, r) matrices; r <= 3 in closed form (np.linalg.det loops per matrix)."""
-    r = matrices.shape[-1]
-    if r == 0:
-        return np.ones(matrices.shape[:-2])
-    if r == 1:
-        return matrices[..., 0, 0]
-    if r == 2:
-        return matrices[..., 0, 0] * matrices[..., 1, 1] - matrices[..., 0, 1] * matrices[..., 1, 0]
-    if r == 3:
-        a, b, c = matrices[..., 0, :], matrices[..., 1, :], matrices[..., 2, :]
-        return (a[..., 0] * (b[..., 1] * c[..., 2] - b[..., 2] * c[..., 1])
-                - a[..., 1] * (b[..., 0] * c[..., 2] - b[..., 2] * c[..., 0])
-                + a[..., 2] * (b[..., 0] * c[..., 1] - b[..., 1] * c[..., 0]))
-    return np.linalg.det(matrices)
-
-
-def _combined(rows, found):
-    """lambda^T of the offsets, u and x coefficients, each (m, C), and the bound sums (m, C) of the
-    torque rows (per unit ratio) and of the other rows (lower, upper)."""
-    S, w = found.support, found.weights
-    offset, u_coef, x_coef = (np.einsum("mck,mck->mc", w, values[:, S]) for values in
-                              (rows.offset, rows.u_coef, rows.x_coef))
-    torque = rows.torque[S] >= 0
-    limit = np.where(torque, rows.upper[S], 0.0)
-    per_ratio = np.einsum("mck,ck->mc", np.abs(w), limit)
-    with np.errstate(invalid="ignore"):
-        low = np.where(w == 0.0, 0.0, np.minimum(w * rows.lower[S], w * rows.upper[S]))
-        high = np.where(w == 0.0, 0.0, np.maximum(w * rows.lower[S], w * rows.upper[S]))
-    fixed = ~torque
-    return offset, u_coef, x_coef, per_ratio, (low * fixed).sum(axis=2), (high * fixed).sum(axis=2)
+@njit(cache=True)
+def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque):
+    """Each circuit's lambda from the minors (Cramer's rule, normalized to max-norm 1 on the
+    scaled rows, then scaled back) and the sums of :class:`Circuits`: weights (m, C, r + 1) and
+    the six sums (6, m, C)."""
+    m, C, size = minors.shape[0], index.shape[0], index.shape[1]
+    weights, sums = np.zeros((m, C, size)), np.zeros((6, m, C))
+    values = np.empty(size)
+    for point in range(m):
+        for c in range(C):
+            largest = 0.0
+            for k in range(size):
+                values[k] = (1.0 if k % 2 == 0 else -1.0) * minors[point, index[c, k]]
+                largest = max(largest, abs(values[k]))
+            if largest <= MINOR_TOLERANCE:
+                continue
+            for k in range(size):
+                row = support[c, k]
+                w = values[k] / largest * scale[point, row]
+                weights[point, c, k] = w
+                sums[0, point, c] += w * offset[point, row]
+                sums[1, point, c] += w * u_coef[point, row]
+                sums[2, point, c] += w * x_coef[point, row]
+                if torque[row] >= 0:
+                    sums[3, point, c] += abs(w) * upper[row]
+                elif w != 0.0:
+                    sums[4, point, c] += min(w * lower[row], w * upper[row])
+                    sums[5, point, c] += max(w * lower[row], w * upper[row])
+    return weights, sums
 
 
 def half_planes(rows, found, kinematic=None):
@@ -214,7 +250,7 @@ def half_planes(rows, found, kinematic=None):
 
     Half-planes that bound nothing (an infinite side) are 0 u + 0 x <= 1.
     """
-    offset, u_coef, x_coef, per_ratio, low, high = _combined(rows, found)
+    offset, u_coef, x_coef, per_ratio, low, high = found[3:]
     planes = [np.stack([u_coef, x_coef, per_ratio + high - offset], axis=2),
               np.stack([-u_coef, -x_coef, per_ratio - low + offset], axis=2)]
     if kinematic is not None:
@@ -277,7 +313,7 @@ def torque_ratios(rows, found, x, u):
     Returns:
         ratio (m,) and the joint (m,) of a torque row at its bound at the optimum (-1 if none).
     """
-    offset, u_coef, x_coef, per_ratio, low, high = _combined(rows, found)
+    offset, u_coef, x_coef, per_ratio, low, high = found[3:]
     value = offset + u_coef * u[:, None] + x_coef * x[:, None]
     over = np.maximum(value - high, low - value)  # how far the fixed rows leave to the torques
     scale = FEASIBILITY_TOLERANCE * (np.abs(value) + np.abs(high) + np.abs(low) + 1.0)

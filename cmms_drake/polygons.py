@@ -45,24 +45,24 @@ def _fraction(d0, d1):
 
 
 @njit(cache=True, error_model="numpy")
-def _cut(lines, verts, count, a, b, c, out_lines, out_verts):
+def _cut(lines, verts, count, a, b, c, out_lines, out_verts, distance):
     """The polygon (``count`` lines and vertices) cut by a u + b x <= c into ``out_*``; its count
-    (0: empty). Returns -1 if the half-plane holds the whole polygon (``out_*`` untouched)."""
+    (0: empty). Returns -1 if the half-plane holds the whole polygon (``out_*`` untouched).
+    ``distance`` is scratch space for ``count`` values."""
     norm = np.sqrt(a * a + b * b)
     if norm == 0.0:
         return -1 if c >= 0.0 else 0
     a, b, c = a / norm, b / norm, c / norm
     if count == 0:
         return 0
-    inside = np.empty(count, dtype=np.bool_)
-    distance = np.empty(count)
     any_in, any_out = False, False
     for k in range(count):
         u, x = verts[k, 0], verts[k, 1]
-        distance[k] = a * u + b * x - c
-        inside[k] = distance[k] <= _TOLERANCE * (abs(a * u) + abs(b * x) + abs(c))
-        any_in |= inside[k]
-        any_out |= not inside[k]
+        d = a * u + b * x - c
+        inside = d <= _TOLERANCE * (abs(a * u) + abs(b * x) + abs(c))
+        distance[k] = min(d, 0.0) if inside else d  # on the line within the tolerance: inside
+        any_in |= inside
+        any_out |= not inside
     if not any_out:
         return -1
     if not any_in:
@@ -70,18 +70,18 @@ def _cut(lines, verts, count, a, b, c, out_lines, out_verts):
     m = 0
     for k in range(count):
         nxt = (k + 1) % count
-        if inside[k]:
+        if distance[k] <= 0.0:
             out_lines[m] = lines[k]
             out_verts[m] = verts[k]
             m += 1
-            if not inside[nxt]:  # the edge k leaves: the cut line follows it
+            if distance[nxt] > 0.0:  # the edge k leaves: the cut line follows it
                 t = _fraction(distance[k], distance[nxt])
                 fu = verts[k, 0] + t * (verts[nxt, 0] - verts[k, 0])
                 fx = verts[k, 1] + t * (verts[nxt, 1] - verts[k, 1])
                 out_lines[m, 0], out_lines[m, 1], out_lines[m, 2] = a, b, c
                 out_verts[m, 0], out_verts[m, 1] = _meet(lines[k], out_lines[m], fu, fx)
                 m += 1
-        elif inside[nxt]:  # the edge k enters: it starts on the cut line
+        elif distance[nxt] <= 0.0:  # the edge k enters: it starts on the cut line
             t = _fraction(distance[k], distance[nxt])
             fu = verts[k, 0] + t * (verts[nxt, 0] - verts[k, 0])
             fx = verts[k, 1] + t * (verts[nxt, 1] - verts[k, 1])
@@ -109,9 +109,10 @@ def _box(lines, verts, x_max):
 def _cut_all(lines, verts, count, planes, shear, scratch_lines, scratch_verts):
     """Cut the polygon in place by every row a u + b x <= c of ``planes`` (H, 3), taken at
     (u, x + shear u); returns the count."""
+    distance = np.empty(lines.shape[0])
     for j in range(planes.shape[0]):
         a, b, c = planes[j, 0] + shear * planes[j, 1], planes[j, 1], planes[j, 2]
-        m = _cut(lines, verts, count, a, b, c, scratch_lines, scratch_verts)
+        m = _cut(lines, verts, count, a, b, c, scratch_lines, scratch_verts, distance)
         if m == -1:
             continue
         count = m
