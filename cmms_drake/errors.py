@@ -2,6 +2,8 @@
 
 import numbers
 
+import numpy as np
+
 
 class CmmsError(ValueError):
     """Bad input to cmms_drake: the message says what is wrong and where."""
@@ -70,3 +72,11 @@ def check_count(value, minimum, message):
     if value > MAX_COUNT:
         raise CmmsError(f"{message} and at most {MAX_COUNT}, got {plain(value)}")
     return int(value)
+
+
+def real_array(value):
+    """``value`` as a float array; TypeError where it holds complex numbers (which a cast to float
+    would silently cut to their real part) and where numpy cannot make numbers of it."""
+    if np.iscomplexobj(value):
+        raise TypeError("complex numbers")
+    return np.array(value, dtype=float)

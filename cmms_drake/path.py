@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cmms_drake.errors import CmmsError, plain
+from cmms_drake.errors import CmmsError, plain, real_array
 
 
 class PathPoint(NamedTuple):
@@ -105,9 +105,9 @@ def checked_path_points(path, s):
     fields = []
     for field, value, shape in zip(PathPoint._fields, point, [(s.size, 2)] * 3 + [(s.size,)] * 3):
         try:
-            array = np.array(value, dtype=float)
+            array = real_array(value)
         except (TypeError, ValueError):
-            raise CmmsError(f"{name}.evaluate_many: {field} must be numbers, got {type(value).__name__}") from None
+            raise CmmsError(f"{name}.evaluate_many: {field} must be real numbers, got {type(value).__name__}") from None
         if array.shape != shape:
             raise CmmsError(f"{name}.evaluate_many: {field} must have shape {shape} for {s.size} values of s, "
                             f"got {array.shape}")

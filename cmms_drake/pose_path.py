@@ -23,7 +23,7 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose, PiecewiseQuaternionSlerp
 
-from cmms_drake.errors import CmmsError, plain
+from cmms_drake.errors import CmmsError, plain, real_array
 from cmms_drake.path import ObjectPath, check_path_parameter, checked_path_points
 from cmms_drake.plane import PLANE_NORMAL, plane_vector_to_world
 
@@ -295,9 +295,9 @@ def _field(name, field, value, s):
     """One field of ``name``'s evaluate_many output as a finite float array of its shape."""
     shape = (s.size,) + _FIELD_SHAPES[field]
     try:
-        array = np.asarray(value, dtype=float)
+        array = real_array(value)
     except (TypeError, ValueError):
-        raise CmmsError(f"{name}.evaluate_many: {field} must be an array of numbers, got "
+        raise CmmsError(f"{name}.evaluate_many: {field} must be an array of real numbers, got "
                         f"{type(value).__name__}") from None
     if array.shape != shape:
         raise CmmsError(f"{name}.evaluate_many: {field} has shape {array.shape}, expected {shape}")

@@ -5,6 +5,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from cmms_drake import CmmsError, CmmsProblem, paper_scenario
+from cmms_drake.path import ObjectPath, StraightLinePath
 from cmms_drake.planning import plan
 from cmms_drake.verification import check_plan
 
@@ -51,3 +52,14 @@ def test_plans_hold_limits_or_fail_cleanly(name, alpha, integrator, scale, mass,
     # torques bulge between its samples): allow half as much again.
     assert check.torque_ratio <= 1 + 1.5 * TOLERANCE
     assert check.wrench_error < 1e-8
+
+
+def test_complex_path_values_are_refused():
+    """A custom path returning complex numbers is the package's error, not cut to its real part."""
+    class ComplexPath(ObjectPath):
+        def evaluate_many(self, s):
+            point = StraightLinePath((0.35, 1.0), (0.65, 1.4)).evaluate_many(s)
+            return point._replace(p=point.p + 1e-3j)
+
+    with pytest.raises(CmmsError, match="p must be real numbers"):
+        plan(paper_scenario("5.1"), path=ComplexPath())
