@@ -6,6 +6,7 @@ the joint path, the LP) so that planners reuse it.
 """
 
 import functools
+import math
 from typing import NamedTuple, Optional
 
 import numpy as np
@@ -106,6 +107,19 @@ class CmmsProblem:
             return None
         found = circuits.circuits(rows)
         return (rows, found) if found.complete.all() else None
+
+    def wrenches_exist(self, s, x, u):
+        """Whether wrenches within the internal-force limits supply the object's motion at s,
+        sdot^2 = x, sddot = u (each (m,); torques free): (m,) bool, from the circuits of the
+        internal-force rows alone (:func:`~cmms_drake.circuits.wrenches_exist`), or None where
+        the LP must tell (soft contact, too many circuits)."""
+        if self.system.contact != "rigid":
+            return None
+        K = self.system.num_arms
+        rows = circuits.internal_rows(self.dynamics.object_terms(s), K, self._internal_bounds)
+        if math.comb(rows.G.shape[1], min(rows.G.shape[1], rows.G.shape[2]) + 1) > circuits.MAX_CIRCUITS:
+            return None
+        return circuits.wrenches_exist(rows, x, u)
 
     def lpp_half_planes(self, coefficients):
         """LPP's admissible set at each point of ``coefficients`` as half-planes (m, H, 3) in

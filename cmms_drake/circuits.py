@@ -97,7 +97,7 @@ def slab_rows(coefficients, torque_limits, internal_bounds=None):
             finite bound enter.
 
     Returns:
-        :class:`SlabRows`, with G in coordinates of its row space (rank r).
+        :class:`SlabRows`, with G in coordinates of the span of its columns (rank r).
     """
     c = coefficients
     K = len(c.slices)
@@ -107,24 +107,41 @@ def slab_rows(coefficients, torque_limits, internal_bounds=None):
     JT = np.zeros((m, n, 6 * K))  # tau = ... + JT F, F stacked (6 K)
     for arm, rows in enumerate(c.slices):
         JT[:, rows, 6 * arm:6 * arm + 6] = c.J[arm].transpose(0, 2, 1)
-    blocks, lower, upper, joints = [JT[:, torque]], [-limits[torque]], [limits[torque]], [torque]
-    terms = [(c.a[:, torque], c.b[:, torque], c.g[:, torque])]
+    rows = _slabs(c, K, JT[:, torque], (c.a[:, torque], c.b[:, torque], c.g[:, torque]),
+                  -limits[torque], limits[torque], torque)
     if internal_bounds is not None:
-        low, high = (np.asarray(x, dtype=float).ravel() for x in internal_bounds)
-        keep = np.flatnonzero(np.isfinite(low) | np.isfinite(high))
-        frames = np.zeros((m, 6 * K, 6 * K))
-        for arm in range(K):
-            frames[:, 6 * arm:6 * arm + 6, 6 * arm:6 * arm + 6] = c.path_frame
-        blocks.append(frames[:, keep])
-        lower.append(low[keep]), upper.append(high[keep]), joints.append(np.full(keep.size, -1))
-        terms.append((np.zeros((m, keep.size)),) * 3)
-    W = np.concatenate(blocks, axis=1)  # (m, rows, 6 K): each row's coefficients of F
-    shared = W.reshape(m, -1, K, 6).sum(axis=2) / K  # F_i = P / K + z_i: each row's coefficients of P
-    u_coef, x_coef, offset = (np.concatenate(t, axis=1) + np.einsum("mrk,mk->mr", shared, P)
-                              for t, P in zip(zip(*terms), (c.H, c.c_v, c.c_g)))
-    G = _row_space(W @ _internal_basis(K))
-    return SlabRows(offset, u_coef, x_coef, G, np.concatenate(lower), np.concatenate(upper),
-                    np.concatenate(joints))
+        rows = SlabRows(*(np.concatenate(parts, axis=1 if k < 4 else 0) for k, parts in
+                          enumerate(zip(rows, internal_rows(c, K, internal_bounds)))))
+    return rows._replace(G=_row_space(rows.G))
+
+
+def internal_rows(terms, K, internal_bounds):
+    """The slab rows of the internal forces (12) alone (G in wrench coordinates, unreduced).
+
+    Args:
+        terms: anything with the object terms H, c_v, c_g (m, 6) and path_frame (m, 6, 6) of m
+            points (:meth:`~cmms_drake.dynamics.PathDynamics.object_terms`).
+        K: the number of arms.
+        internal_bounds: (lower, upper) of Lambda_i F_i, each (K, 6).
+    """
+    low, high = (np.asarray(x, dtype=float).ravel() for x in internal_bounds)
+    keep = np.flatnonzero(np.isfinite(low) | np.isfinite(high))
+    m = terms.H.shape[0]
+    frames = np.zeros((m, 6 * K, 6 * K))
+    for arm in range(K):
+        frames[:, 6 * arm:6 * arm + 6, 6 * arm:6 * arm + 6] = terms.path_frame
+    zero = np.zeros((m, keep.size))
+    return _slabs(terms, K, frames[:, keep], (zero, zero, zero), low[keep], high[keep], np.full(keep.size, -1))
+
+
+def _slabs(terms, K, W, arm_terms, lower, upper, joints):
+    """Rows W F + arm terms (u, x and constant parts, each (m, rows)) with F_i = P / K + z_i
+    (eq. 6 with B_i = I): W (m, rows, 6 K) are the rows' coefficients of F."""
+    m = W.shape[0]
+    shared = W.reshape(m, -1, K, 6).sum(axis=2) / K  # each row's coefficients of P
+    u_coef, x_coef, offset = (t + np.einsum("mrk,mk->mr", shared, P)
+                              for t, P in zip(arm_terms, (terms.H, terms.c_v, terms.c_g)))
+    return SlabRows(offset, u_coef, x_coef, W @ _internal_basis(K), lower, upper, joints)
 
 
 @functools.lru_cache(maxsize=None)
@@ -279,20 +296,21 @@ def wrenches_exist(rows, x, u):
     """Whether wrenches within the internal-force rows supply the object's motion at m samples
     (torques free): the circuits of those rows alone hold, shape (m,) bool (sdot^2 = x, sddot = u).
 
+    Args:
+        rows: :func:`internal_rows` at the m samples.
+        x, u: sdot^2 and sddot of each sample, shape (m,), 1/s^2.
+
     Their wrench directions turn with the path frame, so the rank of G is taken per point (the
     points grouped by it)."""
-    internal = rows.torque < 0
     exist = np.ones(x.size, dtype=bool)
-    if not internal.any():
+    if rows.G.shape[1] == 0:
         return exist
-    G = rows.G[:, internal]
-    U, S, _ = np.linalg.svd(G, full_matrices=False)
+    U, S, _ = np.linalg.svd(rows.G, full_matrices=False)
     ranks = (S > RANK_TOLERANCE * np.maximum(S[:, :1], 1e-300)).sum(axis=1)
     for rank in np.unique(ranks):
         at = np.flatnonzero(ranks == rank)
-        fixed = SlabRows(rows.offset[at][:, internal], rows.u_coef[at][:, internal], rows.x_coef[at][:, internal],
-                         U[at, :, :rank] * S[at, None, :rank], rows.lower[internal], rows.upper[internal],
-                         rows.torque[internal])
+        fixed = SlabRows(rows.offset[at], rows.u_coef[at], rows.x_coef[at], U[at, :, :rank] * S[at, None, :rank],
+                         rows.lower, rows.upper, rows.torque)
         exist[at] = np.isfinite(torque_ratios(fixed, circuits(fixed), x[at], u[at])[0])
     return exist
 

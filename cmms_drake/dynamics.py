@@ -120,6 +120,16 @@ class CoefficientSeries(Sequence):
         return cls(slices, J=J, **values)
 
 
+class _ObjectTerms(NamedTuple):
+    """The object's part of a :class:`CoefficientSeries` (see :meth:`PathDynamics.object_terms`)."""
+
+    s: np.ndarray
+    H: np.ndarray
+    c_v: np.ndarray
+    c_g: np.ndarray
+    path_frame: np.ndarray
+
+
 def skew(r):
     """Cross-product matrix of ``r`` (3,): skew(r) @ f = r x f."""
     return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
@@ -219,6 +229,17 @@ class PathDynamics:
             if key not in self._memo:
                 self._memo[key] = self._evaluate_many(s)
             return self._memo[key]
+
+    def object_terms(self, s):
+        """The object's terms of eq. (6) and eq. (8) alone at ``s`` (m,): a series with ``s``,
+        ``H``, ``c_v``, ``c_g`` (m, 6) and ``path_frame`` (m, 6, 6) (no joint path is needed:
+        cheaper than :meth:`evaluate_many` where the symbolic route has the object's inertia)."""
+        s = check_path_parameters(s)
+        if self._symbolic is None:
+            return self.evaluate_many(s)
+        points = self.pose_path.evaluate_many(s)
+        H, c_v, c_g = self._symbolic.object_terms(points.R, points.V, points.A)
+        return _ObjectTerms(s, H, c_v, c_g, wrench_frames(self.pose_path.path_frames(points)))
 
     @contextlib.contextmanager
     def remembered(self):

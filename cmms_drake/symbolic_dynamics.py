@@ -398,11 +398,12 @@ class SymbolicCoefficients:
             B[..., 1, 5], B[..., 2, 3], B[..., 2, 4] = -r[..., 0], -r[..., 1], r[..., 0]
         else:
             B = np.broadcast_to(np.eye(6), (m, K, 6, 6))  # read-only, as PathDynamics shares one B
-        H, c_v, c_g = self._object_terms(R, V1[:, self._bar_v], V2[:, self._bar_v])
+        H, c_v, c_g = self.object_terms(R, V1[:, self._bar_v], V2[:, self._bar_v])
         return CoefficientArrays(a, b, g, tuple(J), B, H, c_v, c_g, points)
 
-    def _object_terms(self, R, V1, V2):
-        """H, c_v, c_g (each (m, 6)) of the free object from its orientation R (m, 3, 3) and V1, V2 (m, 6).
+    def object_terms(self, R, V1, V2):
+        """H, c_v, c_g (each (m, 6)) of the free object from its orientation R (m, 3, 3) and its
+        velocity's s-derivatives V1, V2 (m, 6: [w; v] in the world).
 
         In O: w_O = R^T w, h = I_O w_O; in the world: I_W w = R h and w x I_W w = R (w_O x h).
         """

@@ -221,10 +221,9 @@ class Plan:
         object as planned (between gridpoints, where the stages hold nothing): plan() halves them."""
         _, s, sdot, u, stage = self._samples
         with self.problem.lock:
-            coefficients = self.problem.dynamics.evaluate_many(s)
-            rows = self.problem.lpp_rows(coefficients)
-        if rows is not None:
-            return np.unique(stage[~circuits.wrenches_exist(rows, sdot ** 2, u)])
+            exist = self.problem.wrenches_exist(s, sdot ** 2, u)
+        if exist is not None:
+            return np.unique(stage[~exist])
         _, wrenches = self._sample_wrenches
         return np.unique(stage[[k for k, F in enumerate(wrenches) if F is None]])
 

@@ -73,6 +73,7 @@ def test_plans_equal_the_lp_route(problem, monkeypatch, integrator):
     with monkeypatch.context() as patch:
         patch.setattr(problem, "lpp_half_planes", lambda coefficients: None)
         patch.setattr(problem, "lpp_rows", lambda coefficients: None)
+        patch.setattr(problem, "wrenches_exist", lambda s, x, u: None)
         slow = plan(problem.scenario, "lpp", integrator, gridpoints=grid, problem=problem)
     assert fast.refinements == slow.refinements
     np.testing.assert_allclose(fast.sdot, slow.sdot, rtol=1e-9, atol=1e-9)
@@ -109,7 +110,7 @@ def test_wrenches_exist_as_the_lp_finds():
     s = rng.uniform(0.0, 1.0, 60)
     coefficients = problem.dynamics.evaluate_many(s)
     x, u = rng.uniform(0.0, 400.0, s.size), rng.uniform(-800.0, 800.0, s.size)
-    exist = circuits.wrenches_exist(problem.lpp_rows(coefficients), x, u)
+    exist = problem.wrenches_exist(s, x, u)
     program = problem.torque_ratio_program()
     found = np.array([program.ratio(coefficients[k], x[k], u[k]) is not None for k in range(s.size)])
     np.testing.assert_array_equal(exist, found)
