@@ -119,7 +119,7 @@ def load_arm(plant, model, name, base_pose, package_paths=None, base_frame=None,
     scratch = MultibodyPlant(0.0)  # the Parser does not keep its plant alive
     parser = _parser(scratch, name, package_paths)
     path = _model_path(parser.package_map(), model, name)
-    text = _compatible_text(path, parser.package_map(), name) if plant.geometry_source_is_registered() else None
+    text = _model_text(path, parser.package_map(), name, plant.geometry_source_is_registered())
     if trial:
         _attach(parser, path, text, name, base_pose, base_frame)  # a dry run: its errors leave `plant` untouched
     return _attach(_parser(plant, name, package_paths), path, text, name, base_pose, base_frame)
@@ -302,10 +302,12 @@ def _check_tree(plant, instance, frame, name):
                         f"{frame.name()!r} and would float")
 
 
-def _compatible_text(path, packages, name):
-    """The URDF/SDF text of ``path`` with every mesh Drake cannot use in its role replaced
-    by its bounding box (.stl) or dropped, and relative URIs made file:// URLs; None if every
-    mesh is usable (or the file is neither URDF nor SDF). Warns once on ``cmms_drake``."""
+def _model_text(path, packages, name, geometry):
+    """The URDF/SDF text of ``path`` with relative URIs made file:// URLs and, with
+    ``geometry``, every mesh Drake cannot use in its role replaced by its bounding box (.stl)
+    or dropped (a warning on ``cmms_drake`` says which); None if the file is neither URDF nor
+    SDF. Drake parses a model from text about fifty times faster than from its file (whose
+    parse resolves the file's context anew each time: about 25 ms for the paper's arm)."""
     meshes = {".urdf": _UrdfMeshes, ".sdf": _SdfMeshes}.get(os.path.splitext(path)[1].lower())
     if meshes is None:
         return None
@@ -317,14 +319,13 @@ def _compatible_text(path, packages, name):
         notes = [f"{role} {note} (link {link.get('name')})"
                  for link in root.iter("link")
                  for role, usable in (("visual", VISUAL_MESH_FORMATS), ("collision", PROXIMITY_MESH_FORMATS))
-                 for element in link.findall(role)
+                 for element in (link.findall(role) if geometry else ())
                  for note in [_replace_mesh(meshes, link, element, usable, directory, packages)] if note]
     except (OSError, RuntimeError, ET.ParseError, ValueError) as error:
         raise CmmsError(f"arm {name!r}: cannot read the meshes of its model {path!r}: {error}") from None
-    if not notes:
-        return None
-    logger.warning("arm %r: Drake cannot use %d meshes of %s in their roles; replaced: %s",
-                   name, len(notes), path, "; ".join(notes))
+    if notes:
+        logger.warning("arm %r: Drake cannot use %d meshes of %s in their roles; replaced: %s",
+                       name, len(notes), path, "; ".join(notes))
     meshes.make_uris_absolute(root, directory)
     return ET.tostring(root, encoding="unicode")
 
