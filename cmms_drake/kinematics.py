@@ -173,9 +173,9 @@ class PlanarArmPath:
         """The least sin^2 q2 near every local minimum of the samples' ``margin``, by golden-section
         search: below :data:`SINGULAR_SIN_Q2` squared it is an UnreachableError."""
         minima = np.flatnonzero((margin[1:-1] <= margin[:-2]) & (margin[1:-1] <= margin[2:])) + 1
-        for k in np.concatenate([[0, len(margin) - 1], minima]):
-            low, high = self._s[max(k - 1, 0)], self._s[min(k + 1, len(margin) - 1)]
-            s, value = _golden_minimum(lambda v: float(self._stretch(v)[0]), low, high)
+        k = np.concatenate([[0, len(margin) - 1], minima])
+        found = _golden_minima(self._stretch, self._s[np.maximum(k - 1, 0)], self._s[np.minimum(k + 1, len(margin) - 1)])
+        for s, value in zip(*found):
             if value < SINGULAR_SIN_Q2 ** 2:
                 why = ("leaves its reach" if value < 0 else "folds or stretches (sin q2 = 0)" if value < 1e-18
                        else f"comes within |sin q2| = {np.sqrt(value):.3g} of a fold or full stretch")
@@ -192,23 +192,31 @@ def elbow_cosine(geometry, x):
     return (np.einsum("ij,ij->i", wrist, wrist) - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
 
 
-def _golden_minimum(f, low, high, tolerance=1e-10):
-    """(x, f(x)) at the least value of ``f`` on [low, high] found by golden-section search
-    (exact for one local minimum there; the ends count too)."""
+def _golden_minima(f, low, high, tolerance=1e-10):
+    """(x, f(x)), each (k,), at the least value of ``f`` on each [low_i, high_i] (k,) by
+    golden-section searches side by side (exact for one local minimum in each; the ends count
+    too). ``f`` maps an array of x to an array of values."""
     ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    a, b = low, high
+    a, b = np.array(low, dtype=float), np.array(high, dtype=float)
     c, d = b - ratio * (b - a), a + ratio * (b - a)
     fc, fd = f(c), f(d)
-    while b - a > tolerance:
-        if fc < fd:
-            b, d, fd = d, c, fc
-            c = b - ratio * (b - a)
-            fc = f(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + ratio * (b - a)
-            fd = f(d)
-    return min(((x, f(x)) for x in (low, high, 0.5 * (a + b))), key=lambda item: item[1])
+    while True:
+        active = b - a > tolerance
+        if not active.any():
+            break
+        left = active & (fc < fd)
+        right = active & ~(fc < fd)
+        b, d, fd = np.where(left, d, b), np.where(left, c, d), np.where(left, fc, fd)
+        a, c, fc = np.where(right, c, a), np.where(right, d, c), np.where(right, fd, fc)
+        c = np.where(left, b - ratio * (b - a), c)
+        d = np.where(right, a + ratio * (b - a), d)
+        values = f(np.where(left, c, d))
+        fc, fd = np.where(left, values, fc), np.where(right, values, fd)
+    x = np.stack([low, high, 0.5 * (a + b)])
+    values = f(x.ravel()).reshape(x.shape)
+    best = np.argmin(values, axis=0)
+    columns = np.arange(x.shape[1])
+    return x[best, columns], values[best, columns]
 
 
 def planar_grasp(grasp, arm):
