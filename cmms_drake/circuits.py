@@ -300,11 +300,15 @@ def wrenches_exist(rows, x, u):
         rows: :func:`internal_rows` at the m samples.
         x, u: sdot^2 and sddot of each sample, shape (m,), 1/s^2.
 
-    Their wrench directions turn with the path frame, so the rank of G is taken per point (the
-    points grouped by it)."""
+    Where the wrench directions turn with the path frame, the span of G over all points is
+    larger than at each; then the rank is taken per point (the points grouped by it)."""
     exist = np.ones(x.size, dtype=bool)
     if rows.G.shape[1] == 0:
         return exist
+    spanned = rows._replace(G=_row_space(rows.G))
+    found = circuits(spanned)
+    if found.complete.all():
+        return np.isfinite(torque_ratios(spanned, found, x, u)[0])
     U, S, _ = np.linalg.svd(rows.G, full_matrices=False)
     ranks = (S > RANK_TOLERANCE * np.maximum(S[:, :1], 1e-300)).sum(axis=1)
     for rank in np.unique(ranks):

@@ -102,10 +102,12 @@ def test_torque_ratios_equal_the_lp(problem):
         assert _close(excess[joints[k]], ratios[k], 1e-6) or found[0] == 0.0
 
 
-def test_wrenches_exist_as_the_lp_finds():
+@pytest.mark.parametrize("turning", [True, False])
+def test_wrenches_exist_as_the_lp_finds(turning):
     """On a turning path the internal-force limits of 5.2 (|f_n|, |m_b| <= 10 per arm) cannot
-    always supply P: the closed form and the LP agree on where."""
-    problem = CmmsProblem(paper_scenario("5.2"), path=TurningArc())
+    always supply P: the closed form and the LP agree on where (and on the straight path of 5.2,
+    where the wrench directions do not turn, that they always can)."""
+    problem = CmmsProblem(paper_scenario("5.2"), path=TurningArc() if turning else None)
     rng = np.random.default_rng(5)
     s = rng.uniform(0.0, 1.0, 60)
     coefficients = problem.dynamics.evaluate_many(s)
@@ -114,7 +116,7 @@ def test_wrenches_exist_as_the_lp_finds():
     program = problem.torque_ratio_program()
     found = np.array([program.ratio(coefficients[k], x[k], u[k]) is not None for k in range(s.size)])
     np.testing.assert_array_equal(exist, found)
-    assert 0 < found.sum() < s.size  # both kinds of sample were drawn
+    assert 0 < found.sum() < s.size if turning else found.all()
 
 
 def _feasible_by_lp(rows, k, u, x):
