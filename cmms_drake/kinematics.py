@@ -15,7 +15,6 @@ from pydrake.math import RotationMatrix
 from pydrake.trajectories import Trajectory
 
 from cmms_drake.errors import CmmsError, UnreachableError
-from cmms_drake.path import checked_path_points
 
 _TURN = np.array([[0.0, -1.0], [1.0, 0.0]])  # +90 deg rotation in the plane
 #: |sin q2| below this is too close to a stretched or folded elbow: the joint rates would be over
@@ -152,7 +151,7 @@ class PlanarArmPath:
         self._reference = np.unwrap(self._raw(self._s)[0], axis=0)
 
     def _task(self, s):
-        return grasp_task(checked_path_points(self.path.planar, s), self.offset, self.tip_angle)
+        return grasp_task(self.path.planar_points(s), self.offset, self.tip_angle)
 
     def _raw(self, s):
         return inverse_kinematics(self.geometry, self.elbow_sign, *self._task(s), s=s, arm=self.arm)

@@ -130,9 +130,21 @@ class PlanarPosePath(PosePath):
         if not isinstance(planar_path, ObjectPath):
             raise CmmsError(f"PlanarPosePath needs a cmms_drake.ObjectPath, got {type(planar_path).__name__}")
         self.planar = planar_path
+        self._last = None
+
+    def planar_points(self, s):
+        """The planar path's checked points at ``s`` (m,) (:func:`~cmms_drake.path.checked_path_points`),
+        remembered for the last ``s``: the object and each arm's joint path ask for the same s in turn."""
+        key = np.asarray(s, dtype=float).tobytes()
+        last = self._last
+        if last is not None and last[0] == key:
+            return last[1]
+        points = checked_path_points(self.planar, s)
+        self._last = (key, points)
+        return points
 
     def evaluate_many(self, s):
-        point = checked_path_points(self.planar, s)
+        point = self.planar_points(s)
         theta = np.asarray(point.theta, dtype=float)
         c, n = np.cos(theta), np.sin(theta)
         zero, one = np.zeros_like(theta), np.ones_like(theta)
