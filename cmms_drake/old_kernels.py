@@ -266,23 +266,31 @@ def _with_bounds(a0, a1, b0, b1, lower, upper, low, high):
 
 
 @njit(cache=True, error_model="numpy")
-def extremes_at_speed(a0, a1, p0, p1, q0, q1, lower, upper, x, low, high, alpha_low, alpha_high):
-    """:func:`optimal_load_distribution` of a stage's rows (old.StageRows, each (n,)) at
-    sdot^2 = x (old.at_speed), with low <= sddot <= high (old.bounded): the planners' question."""
+def extremes_at_speed(rows, x, low, high, alpha_low, alpha_high):
+    """:func:`optimal_load_distribution` of a stage's rows at sdot^2 = x (old.at_speed), with
+    low <= sddot <= high (old.bounded): the planners' question.
+
+    Args:
+        rows: the fields of a :class:`~cmms_drake.old.StageRows` (a0, a1, p0, p1, q0, q1, lower,
+            upper) stacked, shape (8, n).
+    """
+    a0, a1, p0, p1, q0, q1, lower, upper = rows
     b0, b1 = p0 * x + q0, p1 * x + q1
     return optimal_load_distribution(*_with_bounds(a0, a1, b0, b1, lower, upper, low, high), alpha_low, alpha_high)
 
 
 @njit(cache=True, error_model="numpy")
-def extremes_on_line(a0, a1, p0, p1, q0, q1, lower, upper, delta, k, low, high, alpha_low, alpha_high):
-    """:func:`optimal_load_distribution` of a stage's rows in sdot^2 on the line x + 2 delta u = k
-    (old.on_line; delta > 0), with low <= sdot^2 <= high."""
+def extremes_on_line(rows, delta, k, low, high, alpha_low, alpha_high):
+    """:func:`optimal_load_distribution` of a stage's rows (8, n) in sdot^2 on the line
+    x + 2 delta u = k (old.on_line; delta > 0), with low <= sdot^2 <= high."""
+    a0, a1, p0, p1, q0, q1, lower, upper = rows
     h = 0.5 / delta
     return optimal_load_distribution(*_with_bounds(p0 - h * a0, p1 - h * a1, q0 + h * k * a0, q1 + h * k * a1,
                                                    lower, upper, low, high), alpha_low, alpha_high)
 
 
 @njit(cache=True, error_model="numpy")
-def alphas_at_speed(a0, a1, p0, p1, q0, q1, lower, upper, x, u, alpha_low, alpha_high):
-    """:func:`alpha_interval` of a stage's rows at sdot^2 = x for sddot = u."""
+def alphas_at_speed(rows, x, u, alpha_low, alpha_high):
+    """:func:`alpha_interval` of a stage's rows (8, n) at sdot^2 = x for sddot = u."""
+    a0, a1, p0, p1, q0, q1, lower, upper = rows
     return alpha_interval(a0, a1, p0 * x + q0, p1 * x + q1, lower, upper, u, alpha_low, alpha_high)

@@ -66,20 +66,20 @@ class SplitStage:
 
     def __init__(self, rows, delta, alpha_range):
         self.rows, self.delta, self.alpha_range = rows, float(delta), tuple(float(a) for a in alpha_range)
-        self._arrays = tuple(np.ascontiguousarray(part, dtype=float) for part in rows)
+        self._rows = np.array(rows, dtype=float)  # (8, n): the kernels' argument
         self._mvc = None
 
     def _extremes_at_speed(self, x, low=-np.inf, high=np.inf):
         """OLD's extreme sddot within [low, high] at sdot^2 = x (:class:`~cmms_drake.old.LoadSplitBounds`), or None."""
-        return _bounds(old_kernels.extremes_at_speed(*self._arrays, x, low, high, *self.alpha_range))
+        return _bounds(old_kernels.extremes_at_speed(self._rows, x, low, high, *self.alpha_range))
 
     def _extremes_on_line(self, k, low=-np.inf, high=np.inf):
         """OLD's extreme sdot^2 within [low, high] on the line x + 2 delta u = k, or None."""
-        return _bounds(old_kernels.extremes_on_line(*self._arrays, self.delta, k, low, high, *self.alpha_range))
+        return _bounds(old_kernels.extremes_on_line(self._rows, self.delta, k, low, high, *self.alpha_range))
 
     def _split_near(self, x, u, side):
         """The admissible split for sddot u at sdot^2 x nearest ``side``, or ``side``."""
-        found, low, high = old_kernels.alphas_at_speed(*self._arrays, x, u, *self.alpha_range)
+        found, low, high = old_kernels.alphas_at_speed(self._rows, x, u, *self.alpha_range)
         return float(np.clip(side, low, high)) if found else side
 
     def u_bounds(self, x, next_range=None, sides=(-1, +1)):

@@ -186,15 +186,15 @@ def test_stage_questions_agree(case):
         delta = 0.01
         rows = old.stacked(problem.split_rows(problem.dynamics.evaluate(s), line),
                            old.sheared(problem.split_rows(problem.dynamics.evaluate(s + delta), line), delta))
-        arrays = tuple(np.ascontiguousarray(part) for part in rows)
+        arrays = np.array(rows)
         for x, k, low, high in zip(rng.uniform(0.0, 30.0, 8), rng.uniform(0.0, 30.0, 8),
                                    rng.uniform(-200.0, 0.0, 8), rng.uniform(0.0, 200.0, 8)):
             for bounds in ((-np.inf, np.inf), (low, high)):
                 assert_same(old.optimal_load_distribution(old.bounded(old.at_speed(rows, x), *bounds), alpha_range),
-                            old_kernels.extremes_at_speed(*arrays, x, *bounds, *alpha_range))
+                            old_kernels.extremes_at_speed(arrays, x, *bounds, *alpha_range))
                 assert_same(old.optimal_load_distribution(old.bounded(old.on_line(rows, delta, k), *bounds),
                                                           alpha_range),
-                            old_kernels.extremes_on_line(*arrays, delta, k, *bounds, *alpha_range))
+                            old_kernels.extremes_on_line(arrays, delta, k, *bounds, *alpha_range))
             for u in (low, 0.5 * (low + high), high):
                 assert_same(old.alpha_interval(old.at_speed(rows, x), u, alpha_range),
-                            old_kernels.alphas_at_speed(*arrays, x, u, *alpha_range))
+                            old_kernels.alphas_at_speed(arrays, x, u, *alpha_range))
