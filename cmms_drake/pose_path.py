@@ -252,7 +252,9 @@ def checked_points(path, s):
 
 
 class CheckedPath(PosePath):
-    """A user's :class:`PosePath` whose every evaluation is validated (:func:`checked_points`).
+    """A user's :class:`PosePath` whose every evaluation is validated (:func:`checked_points`);
+    a :class:`PlanarPosePath` validates its planar path's values itself and builds its rotations,
+    so it is evaluated as it is.
 
     Attributes:
         path: the path it checks.
@@ -260,9 +262,11 @@ class CheckedPath(PosePath):
 
     def __init__(self, path):
         self.path = path
+        self._evaluate = path.evaluate_many if isinstance(path, PlanarPosePath) else (
+            lambda s: checked_points(path, s))
 
     def evaluate_many(self, s):
-        return checked_points(self.path, s)
+        return self._evaluate(s)
 
     def path_frames(self, points):
         return self.path.path_frames(points)
