@@ -108,10 +108,14 @@ def _box(lines, verts, x_max):
 @njit(cache=True, error_model="numpy")
 def _cut_all(lines, verts, count, planes, shear, scratch_lines, scratch_verts):
     """Cut the polygon in place by every row a u + b x <= c of ``planes`` (H, 3), taken at
-    (u, x + shear u); returns the count."""
+    (u, x + shear u); returns the count. A row that holds on the polygon's bounding box holds
+    on the polygon: it is passed over without looking at the vertices."""
     distance = np.empty(lines.shape[0])
+    box = _bounding_box(verts, count)
     for j in range(planes.shape[0]):
         a, b, c = planes[j, 0] + shear * planes[j, 1], planes[j, 1], planes[j, 2]
+        if a * (box[1] if a > 0.0 else box[0]) + b * (box[3] if b > 0.0 else box[2]) < c:
+            continue
         m = _cut(lines, verts, count, a, b, c, scratch_lines, scratch_verts, distance)
         if m == -1:
             continue
@@ -120,7 +124,17 @@ def _cut_all(lines, verts, count, planes, shear, scratch_lines, scratch_verts):
         verts[:count] = scratch_verts[:count]
         if count == 0:
             break
+        box = _bounding_box(verts, count)
     return count
+
+
+@njit(cache=True, error_model="numpy")
+def _bounding_box(verts, count):
+    """(least u, largest u, least x, largest x) of the first ``count`` vertices."""
+    box = np.empty(4)
+    box[0], box[1] = verts[:count, 0].min(), verts[:count, 0].max()
+    box[2], box[3] = verts[:count, 1].min(), verts[:count, 1].max()
+    return box
 
 
 @njit(cache=True, error_model="numpy")
