@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from numba import njit
 from pydrake.math import RotationMatrix
 from pydrake.trajectories import Trajectory
 
@@ -77,45 +78,62 @@ def inverse_kinematics(geometry, elbow_sign, x, dx, ddx, s, arm):
     Raises:
         UnreachableError: a tip pose is out of reach or at a singularity (the first such s).
     """
-    l1, l2, l3 = geometry.lengths
-    phi = x[:, 2]
-    wrist = x[:, :2] - l3 * np.column_stack([np.cos(phi), np.sin(phi)]) - geometry.base
-    c2 = elbow_cosine(geometry, x)
-    out = ~(np.abs(c2) <= 1.0)
-    if out.any():
-        k = int(np.argmax(out))
+    x, dx, ddx = (np.ascontiguousarray(values, dtype=float) for values in (x, dx, ddx))
+    lengths, base = np.asarray(geometry.lengths, dtype=float), np.asarray(geometry.base, dtype=float)
+    q, dq, ddq, failure, k = _planar_ik(lengths, base, float(elbow_sign), x, dx, ddx, SINGULAR_SIN_Q2)
+    if failure == _OUT_OF_REACH:
+        l1, l2, l3 = lengths
+        wrist = x[k, :2] - l3 * np.array([np.cos(x[k, 2]), np.sin(x[k, 2])]) - base
         raise UnreachableError(
             f"{arm} cannot reach the grasp at s = {s[k]:.6g}: its wrist at "
-            f"({wrist[k, 0] + geometry.base[0]:.6g}, {wrist[k, 1] + geometry.base[1]:.6g}) m is "
-            f"{np.linalg.norm(wrist[k]):.6g} m "
+            f"({wrist[0] + base[0]:.6g}, {wrist[1] + base[1]:.6g}) m is {np.linalg.norm(wrist):.6g} m "
             f"from the base, outside [{abs(l1 - l2):.6g}, {l1 + l2:.6g}] m")
-    q2 = elbow_sign * np.arccos(c2)
-    singular = np.abs(np.sin(q2)) < SINGULAR_SIN_Q2
-    if singular.any():
-        k = int(np.argmax(singular))
-        raise UnreachableError(f"{arm} is singular at s = {s[k]:.6g} (q2 = {q2[k]:.6g} rad)")
-    q1 = np.arctan2(wrist[:, 1], wrist[:, 0]) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
-    q = np.column_stack([q1, q2, phi - q1 - q2])
-    jacobian, drift = _task_jacobian(geometry.lengths, q)
-    dq = np.linalg.solve(jacobian, dx[..., None])[..., 0]
-    ddq = np.linalg.solve(jacobian, (ddx - drift(dq))[..., None])[..., 0]
+    if failure == _SINGULAR:
+        raise UnreachableError(f"{arm} is singular at s = {s[k]:.6g} (q2 = {q[k, 1]:.6g} rad)")
     return q, dq, ddq
 
 
-def _task_jacobian(lengths, q):
-    """J (m, 3, 3) of the tip task and a function dq (m, 3) -> Jdot dq (m, 3)."""
-    angles = np.cumsum(q, axis=1)
-    sin, cos = lengths * np.sin(angles), lengths * np.cos(angles)
-    # Column j sums the links k >= j.
-    tail = lambda a: np.cumsum(a[:, ::-1], axis=1)[:, ::-1]
-    jacobian = np.stack([-tail(sin), tail(cos), np.ones_like(q)], axis=1)
+_OUT_OF_REACH, _SINGULAR = 1, 2
 
-    def drift(dq):
-        rates = np.cumsum(dq, axis=1) ** 2
-        return np.column_stack([-np.sum(cos * rates, axis=1), -np.sum(sin * rates, axis=1),
-                                np.zeros(len(q))])
 
-    return jacobian, drift
+@njit(cache=True, error_model="numpy")
+def _planar_ik(lengths, base, elbow_sign, x, dx, ddx, singular_sin):
+    """q, q', q'' (each (m, 3)) of the tip tasks x, x', x'' (m, 3), and (failure, index): 0 and
+    -1, or _OUT_OF_REACH / _SINGULAR at the first such sample (every sample is tested for reach
+    before any for a singularity). q' = J^-1 x', q'' = J^-1 (x'' - J' q') with the task Jacobian J."""
+    l1, l2, l3 = lengths[0], lengths[1], lengths[2]
+    m = x.shape[0]
+    q, dq, ddq = np.zeros((m, 3)), np.zeros((m, 3)), np.zeros((m, 3))
+    cosines = np.empty(m)
+    for k in range(m):
+        wx = x[k, 0] - l3 * np.cos(x[k, 2]) - base[0]
+        wy = x[k, 1] - l3 * np.sin(x[k, 2]) - base[1]
+        cosines[k] = (wx * wx + wy * wy - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
+        if not abs(cosines[k]) <= 1.0:
+            return q, dq, ddq, _OUT_OF_REACH, k
+    J, rhs = np.empty((3, 3)), np.empty(3)
+    for k in range(m):
+        q2 = elbow_sign * np.arccos(cosines[k])
+        q[k, 1] = q2
+        if abs(np.sin(q2)) < singular_sin:
+            return q, dq, ddq, _SINGULAR, k
+        wx = x[k, 0] - l3 * np.cos(x[k, 2]) - base[0]
+        wy = x[k, 1] - l3 * np.sin(x[k, 2]) - base[1]
+        q[k, 0] = np.arctan2(wy, wx) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
+        q[k, 2] = x[k, 2] - q[k, 0] - q2
+        a1, a2, a3 = q[k, 0], q[k, 0] + q2, q[k, 0] + q2 + q[k, 2]
+        s1, s2, s3 = l1 * np.sin(a1), l2 * np.sin(a2), l3 * np.sin(a3)
+        c1, c2, c3 = l1 * np.cos(a1), l2 * np.cos(a2), l3 * np.cos(a3)
+        J[0, 0], J[0, 1], J[0, 2] = -(s3 + s2 + s1), -(s3 + s2), -s3  # column j sums the links >= j
+        J[1, 0], J[1, 1], J[1, 2] = c3 + c2 + c1, c3 + c2, c3
+        J[2, 0], J[2, 1], J[2, 2] = 1.0, 1.0, 1.0
+        dq[k] = np.linalg.solve(J, dx[k])
+        r1, r2, r3 = dq[k, 0] ** 2, (dq[k, 0] + dq[k, 1]) ** 2, (dq[k, 0] + dq[k, 1] + dq[k, 2]) ** 2
+        rhs[0] = ddx[k, 0] + (c1 * r1 + c2 * r2 + c3 * r3)  # x'' - J' q'
+        rhs[1] = ddx[k, 1] + (s1 * r1 + s2 * r2 + s3 * r3)
+        rhs[2] = ddx[k, 2]
+        ddq[k] = np.linalg.solve(J, rhs)
+    return q, dq, ddq, 0, -1
 
 
 class PlanarArmPath:
