@@ -127,13 +127,37 @@ def _planar_ik(lengths, base, elbow_sign, x, dx, ddx, singular_sin):
         J[0, 0], J[0, 1], J[0, 2] = -(s3 + s2 + s1), -(s3 + s2), -s3  # column j sums the links >= j
         J[1, 0], J[1, 1], J[1, 2] = c3 + c2 + c1, c3 + c2, c3
         J[2, 0], J[2, 1], J[2, 2] = 1.0, 1.0, 1.0
-        dq[k] = np.linalg.solve(J, dx[k])
+        dq[k] = _solve3(J, dx[k])
         r1, r2, r3 = dq[k, 0] ** 2, (dq[k, 0] + dq[k, 1]) ** 2, (dq[k, 0] + dq[k, 1] + dq[k, 2]) ** 2
         rhs[0] = ddx[k, 0] + (c1 * r1 + c2 * r2 + c3 * r3)  # x'' - J' q'
         rhs[1] = ddx[k, 1] + (s1 * r1 + s2 * r2 + s3 * r3)
         rhs[2] = ddx[k, 2]
-        ddq[k] = np.linalg.solve(J, rhs)
+        ddq[k] = _solve3(J, rhs)
     return q, dq, ddq, 0, -1
+
+
+@njit(cache=True, error_model="numpy")
+def _solve3(A, b):
+    """The solution (3,) of A y = b for a 3 x 3 A: Gaussian elimination with partial pivoting
+    (as LAPACK's gesv; np.linalg.solve inside a compiled loop allocates per call)."""
+    M = np.empty((3, 4))
+    M[:, :3], M[:, 3] = A, b
+    for col in range(3):
+        pivot = col + np.argmax(np.abs(M[col:, col]))
+        if pivot != col:
+            for j in range(4):
+                M[col, j], M[pivot, j] = M[pivot, j], M[col, j]
+        for row in range(col + 1, 3):
+            factor = M[row, col] / M[col, col]
+            for j in range(col, 4):
+                M[row, j] -= factor * M[col, j]
+    y = np.empty(3)
+    for row in range(2, -1, -1):
+        total = M[row, 3]
+        for j in range(row + 1, 3):
+            total -= M[row, j] * y[j]
+        y[row] = total / M[row, row]
+    return y
 
 
 class PlanarArmPath:
