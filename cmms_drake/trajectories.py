@@ -116,7 +116,9 @@ class Plan:
         dt = np.diff(self.times)
         counts = SAMPLES_PER_STAGE * np.maximum(1, np.ceil(dt / np.median(dt))).astype(int)
         stage = np.repeat(np.arange(dt.size), counts + 1)
-        return self._stage_samples(stage, np.concatenate([np.linspace(0.0, 1.0, n + 1) for n in counts]))
+        starts = np.repeat(np.cumsum(counts + 1) - (counts + 1), counts + 1)
+        fraction = (np.arange(stage.size) - starts) / counts[stage]  # 0, 1/n, ..., 1 in each stage
+        return self._stage_samples(stage, fraction)
 
     def _stage_samples(self, stage, fraction):
         """times, s, sdot, sddot and stage (each (M,)) at ``fraction`` (M,) of the duration of ``stage`` (M,)."""
