@@ -111,17 +111,17 @@ def new_scenarios(repeats, N=100):
 
 
 def first_plans():
-    """The first plan() of a fresh process: with an empty cache of compiled kernels (a fresh
-    install), then again with the cache it left."""
-    script = ("import time; t = time.perf_counter(); import cmms_drake; "
-              "cmms_drake.plan(cmms_drake.paper_scenario('5.1'), 'lpp'); "
-              "cmms_drake.plan(cmms_drake.paper_scenario('5.1'), 'old'); print(time.perf_counter() - t)")
-    with tempfile.TemporaryDirectory() as cache:
-        environment = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        times = [float(subprocess.run([sys.executable, "-c", script], env=environment, check=True,
-                                      capture_output=True, text=True).stdout) for _ in range(2)]
-    print(f"first LPP and OLD plans of a fresh process, import included: {times[0]:.1f} s with an empty "
-          f"kernel cache (a fresh install), {times[1]:.1f} s with the cache")
+    """The first plan() of a fresh process, import included, per method: with an empty cache of
+    compiled kernels (a fresh install), then again with the cache it left."""
+    for method in ("lpp", "old"):
+        script = ("import time; t = time.perf_counter(); import cmms_drake; "
+                  f"cmms_drake.plan(cmms_drake.paper_scenario('5.1'), {method!r}); print(time.perf_counter() - t)")
+        with tempfile.TemporaryDirectory() as cache:
+            environment = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            times = [float(subprocess.run([sys.executable, "-c", script], env=environment, check=True,
+                                          capture_output=True, text=True).stdout) for _ in range(2)]
+        print(f"first {method.upper()} plan of a fresh process, import included: {times[0]:.1f} s with an "
+              f"empty kernel cache (a fresh install), {times[1]:.1f} s with the cache")
 
 
 def main():
