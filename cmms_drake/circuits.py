@@ -165,10 +165,9 @@ def _row_space(G):
 
 
 def _unit_rows(rows):
-    """``rows`` scaled so that each row's G part has norm 1 (rows without one unchanged)."""
-    norm = np.linalg.norm(rows.G, axis=2)  # (m, rows)
-    scale = np.where(norm > 0.0, 1.0 / np.where(norm > 0.0, norm, 1.0), 1.0)
-    return scale
+    """The factors (m, rows) that scale each row's G part to norm 1 (1 for rows without one)."""
+    norm = np.linalg.norm(rows.G, axis=2)
+    return np.where(norm > 0.0, 1.0 / np.where(norm > 0.0, norm, 1.0), 1.0)
 
 
 @functools.lru_cache(maxsize=None)
