@@ -21,27 +21,16 @@ _TOLERANCE = 1e-13
 
 
 @njit(cache=True, error_model="numpy")
-def _meet(l1, l2, fallback_u, fallback_x):
-    """The point where lines l1 and l2 meet (the fallback point where they are parallel)."""
-    det = l1[0] * l2[1] - l1[1] * l2[0]
-    if abs(det) < 1e-14:
-        return fallback_u, fallback_x
-    return (l1[2] * l2[1] - l1[1] * l2[2]) / det, (l1[0] * l2[2] - l1[2] * l2[0]) / det
-
-
-@njit(cache=True, error_model="numpy")
-def _meet_scalars(a, b, c, line, fallback_u, fallback_x):
-    """:func:`_meet` of the line a u + b x = c and ``line``."""
-    det = a * line[1] - b * line[0]
-    if abs(det) < 1e-14:
-        return fallback_u, fallback_x
-    return (c * line[1] - b * line[2]) / det, (a * line[2] - c * line[0]) / det
-
-
-@njit(cache=True, error_model="numpy")
-def _fraction(d0, d1):
-    """Where along an edge from distance d0 to d1 the line is crossed (0 if they are equal)."""
-    return 0.0 if d0 == d1 else min(max(d0 / (d0 - d1), 0.0), 1.0)
+def _crossing(lines, verts, distance, k, nxt, a, b, c):
+    """Where edge k (on line k, from vertex k to vertex ``nxt``) crosses the line a u + b x = c:
+    the two lines' meeting point or, where they are parallel, the point the vertices' distances
+    to the line place on the edge."""
+    line = lines[k]
+    det = line[0] * b - line[1] * a
+    if abs(det) >= 1e-14:
+        return (line[2] * b - line[1] * c) / det, (line[0] * c - line[2] * a) / det
+    t = 0.0 if distance[k] == distance[nxt] else min(max(distance[k] / (distance[k] - distance[nxt]), 0.0), 1.0)
+    return verts[k, 0] + t * (verts[nxt, 0] - verts[k, 0]), verts[k, 1] + t * (verts[nxt, 1] - verts[k, 1])
 
 
 @njit(cache=True, error_model="numpy")
@@ -75,18 +64,12 @@ def _cut(lines, verts, count, a, b, c, out_lines, out_verts, distance):
             out_verts[m] = verts[k]
             m += 1
             if distance[nxt] > 0.0:  # the edge k leaves: the cut line follows it
-                t = _fraction(distance[k], distance[nxt])
-                fu = verts[k, 0] + t * (verts[nxt, 0] - verts[k, 0])
-                fx = verts[k, 1] + t * (verts[nxt, 1] - verts[k, 1])
                 out_lines[m, 0], out_lines[m, 1], out_lines[m, 2] = a, b, c
-                out_verts[m, 0], out_verts[m, 1] = _meet(lines[k], out_lines[m], fu, fx)
+                out_verts[m, 0], out_verts[m, 1] = _crossing(lines, verts, distance, k, nxt, a, b, c)
                 m += 1
         elif distance[nxt] <= 0.0:  # the edge k enters: it starts on the cut line
-            t = _fraction(distance[k], distance[nxt])
-            fu = verts[k, 0] + t * (verts[nxt, 0] - verts[k, 0])
-            fx = verts[k, 1] + t * (verts[nxt, 1] - verts[k, 1])
             out_lines[m] = lines[k]
-            out_verts[m, 0], out_verts[m, 1] = _meet_scalars(a, b, c, lines[k], fu, fx)
+            out_verts[m, 0], out_verts[m, 1] = _crossing(lines, verts, distance, k, nxt, a, b, c)
             m += 1
     return m
 
