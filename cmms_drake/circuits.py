@@ -32,6 +32,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from cmms_drake.kinematic_limits import kinematic_rows
+
 #: Singular values of G below this share of its largest are taken as zero (its rank).
 RANK_TOLERANCE = 1e-10
 #: A set of r + 1 unit rows whose minors are all below this has rank < r: not a circuit.
@@ -278,17 +280,14 @@ def half_planes(rows, found, kinematic=None):
 
 
 def kinematic_planes(coefficients, limits):
-    """The joints' velocity and acceleration rows (:mod:`cmms_drake.kinematic_limits`) at each
-    point as half-planes, shape (m, H, 3), or None if no joint has such a limit."""
+    """The joints' velocity and acceleration rows (:func:`~cmms_drake.kinematic_limits.kinematic_rows`)
+    at each point as half-planes, shape (m, H, 3) (an open side is a plane with c = inf), or None
+    if no joint has such a limit."""
     if not limits.bounded:
         return None
-    v = np.flatnonzero(np.isfinite(limits.velocity))
-    a = np.flatnonzero(np.isfinite(limits.acceleration))
-    dq, ddq = coefficients.dq, coefficients.ddq
-    zero = np.zeros((dq.shape[0], v.size))
-    speed = np.stack([zero, dq[:, v] ** 2, np.broadcast_to(limits.velocity[v] ** 2, zero.shape)], axis=2)
-    accelerate = np.stack([dq[:, a], ddq[:, a], np.broadcast_to(limits.acceleration[a], dq[:, a].shape)], axis=2)
-    return np.concatenate([speed, accelerate, accelerate * (-1.0, -1.0, 1.0)], axis=1)
+    rows = kinematic_rows(coefficients, limits)
+    return np.concatenate([np.stack([rows.a0, rows.p0, rows.upper], axis=2),
+                           np.stack([-rows.a0, -rows.p0, -rows.lower], axis=2)], axis=1)
 
 
 def wrenches_exist(rows, x, u):
