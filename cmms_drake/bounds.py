@@ -6,7 +6,6 @@ the joint path, the LP) so that planners reuse it.
 """
 
 import functools
-import math
 from typing import NamedTuple, Optional
 
 import numpy as np
@@ -117,7 +116,7 @@ class CmmsProblem:
             return None
         K = self.system.num_arms
         rows = circuits.internal_rows(self.dynamics.object_terms(s), K, self._internal_bounds)
-        if math.comb(rows.G.shape[1], min(rows.G.shape[1], rows.G.shape[2]) + 1) > circuits.MAX_CIRCUITS:
+        if circuits.circuit_count(rows) > circuits.MAX_CIRCUITS:
             return None
         return circuits.wrenches_exist(rows, x, u)
 

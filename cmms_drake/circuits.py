@@ -212,8 +212,9 @@ def _minors(G, members, drops, starts):
 
 
 def circuit_count(rows):
-    """How many (r + 1)-subsets of the rows :func:`circuits` examines."""
-    return math.comb(rows.G.shape[1], rows.G.shape[2] + 1)
+    """How many (r + 1)-subsets of the rows :func:`circuits` examines (r: G's columns, at most
+    its rows)."""
+    return math.comb(rows.G.shape[1], min(rows.G.shape[1], rows.G.shape[2]) + 1)
 
 
 def circuits(rows):
