@@ -20,6 +20,7 @@ With the interpolation discretization a stage also holds the constraints of
 the next gridpoint at (sddot, sdot^2 + 2 delta sddot), with the same alpha.
 """
 
+import functools
 from typing import NamedTuple, Optional
 
 import numpy as np
@@ -66,8 +67,12 @@ class SplitStage:
 
     def __init__(self, rows, delta, alpha_range):
         self.rows, self.delta, self.alpha_range = rows, float(delta), tuple(float(a) for a in alpha_range)
-        self._rows = np.array(rows, dtype=float)  # (8, n): the kernels' argument
         self._mvc = None
+
+    @functools.cached_property
+    def _rows(self):
+        """The rows stacked, (8, n): the compiled kernels' argument."""
+        return np.array(self.rows, dtype=float)
 
     def _extremes_at_speed(self, x, low=-np.inf, high=np.inf):
         """OLD's extreme sddot within [low, high] at sdot^2 = x (:class:`~cmms_drake.old.LoadSplitBounds`), or None."""
@@ -192,8 +197,7 @@ class SimplexStage(SplitStage):
     """
 
     def __init__(self, rows, delta):
-        self.rows, self.delta, self.alpha_range = tuple(rows), float(delta), (0.0, 1.0)
-        self._mvc = None
+        super().__init__(tuple(rows), delta, (0.0, 1.0))
 
     def _extremes_at_speed(self, x, low=-np.inf, high=np.inf):
         return self._solve(simplex.at_speed(self.rows, x), low, high)
