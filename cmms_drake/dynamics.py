@@ -71,15 +71,41 @@ class DynamicsCoefficients(NamedTuple):
 
     def required_wrench(self, sdot, sddot):
         """P of eq. (2): the wrench the arms must apply at the centre of mass, shape (6,)."""
-        return self.H * sddot + self.c_v * sdot ** 2 + self.c_g
+        return required_wrench(self, sdot, sddot)
 
     def arm_torques(self, sdot, sddot, wrenches):
         """tau of eq. (5) for end-effector wrenches ``wrenches`` (K, 6); shape (n,), N m."""
-        return self.a * sddot + self.b * sdot ** 2 + self.g + self.jacobian_transpose(wrenches)
+        return arm_torques(self, sdot, sddot, wrenches)
 
     def jacobian_transpose(self, wrenches):
         """sum_i J_i^T F_i placed in each arm's joints: (K, 6) -> (n,)."""
-        return np.concatenate([J.T @ F for J, F in zip(self.J, wrenches)])
+        return jacobian_transpose(self, wrenches)
+
+
+def required_wrench(c, sdot, sddot):
+    """P of eq. (2) from coefficients ``c`` of one point (sdot, sddot numbers: shape (6,)) or
+    of a :class:`CoefficientSeries` (sdot, sddot (m,): shape (m, 6))."""
+    sdot, sddot = _column(sdot), _column(sddot)
+    return c.H * sddot + c.c_v * sdot ** 2 + c.c_g
+
+
+def arm_torques(c, sdot, sddot, wrenches):
+    """tau of eq. (5), N m, for wrenches (K, 6) at one point (shape (n,)) or (m, K, 6) at the
+    points of a :class:`CoefficientSeries` (shape (m, n))."""
+    sdot, sddot = _column(sdot), _column(sddot)
+    return c.a * sddot + c.b * sdot ** 2 + c.g + jacobian_transpose(c, wrenches)
+
+
+def jacobian_transpose(c, wrenches):
+    """sum_i J_i^T F_i placed in each arm's joints: (..., K, 6) -> (..., n)."""
+    wrenches = np.asarray(wrenches, dtype=float)
+    return np.concatenate([np.einsum("...fj,...f->...j", J, wrenches[..., arm, :]) for arm, J in enumerate(c.J)],
+                          axis=-1)
+
+
+def _column(value):
+    """A number, or values (m,) as a column (m, 1), to scale rows of coefficients."""
+    return np.asarray(value, dtype=float)[..., None]
 
 
 class CoefficientSeries(Sequence):
@@ -111,6 +137,14 @@ class CoefficientSeries(Sequence):
         index = np.asarray(index, dtype=int)
         values = {name: getattr(self, name)[index] for name in self._FIELDS if name != "J"}
         return CoefficientSeries(self.slices, J=tuple(J[index] for J in self.J), **values)
+
+    def required_wrench(self, sdot, sddot):
+        """P of eq. (2) at each point for sdot, sddot (m,): shape (m, 6)."""
+        return required_wrench(self, sdot, sddot)
+
+    def arm_torques(self, sdot, sddot, wrenches):
+        """tau of eq. (5) at each point for sdot, sddot (m,) and wrenches (m, K, 6): (m, n), N m."""
+        return arm_torques(self, sdot, sddot, wrenches)
 
     @classmethod
     def of(cls, coefficients, slices):

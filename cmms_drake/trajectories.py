@@ -189,14 +189,12 @@ class Plan:
 
     def _split_torques(self, coefficients, sdot, u, stage):
         """tau of eq. (5) with F_i = alpha_i P + eps_i (eq. 29) at m samples: shape (m, n), N m."""
-        c = coefficients
-        P = c.H * u[:, None] + c.c_v * (sdot ** 2)[:, None] + c.c_g
-        torques = c.a * u[:, None] + c.b * (sdot ** 2)[:, None] + c.g
-        shares = self.load_shares[stage]
-        for arm, rows in enumerate(c.slices):
-            F = shares[:, arm, None] * P + self.problem.internal_wrench[arm]
-            torques[:, rows] += np.einsum("mfj,mf->mj", c.J[arm], F)
-        return torques
+        return coefficients.arm_torques(sdot, u, self._split_wrenches(coefficients.required_wrench(sdot, u), stage))
+
+    def _split_wrenches(self, P, stage):
+        """F_i = alpha_i P + eps_i (eq. 29) for P (6,) in ``stage``, (K, 6), or P (m, 6) in the
+        stages (m,), (m, K, 6)."""
+        return self.load_shares[stage][..., :, None] * P[..., None, :] + self.problem.internal_wrench
 
     @functools.cached_property
     def _sampled_dynamics(self):
@@ -237,11 +235,8 @@ class Plan:
             raise NoWrenchesError(f"no wrenches within the force limits move the object as planned "
                                   f"at s = {s[missing[0]]:.6g}")
         wrenches = np.array(wrenches)
-        torques = np.array([c.arm_torques(sd, uu, w) for c, sd, uu, w in
-                            zip(coefficients, sdot, u, wrenches)])
-        q = np.array([c.q for c in coefficients])
-        v = np.array([c.dq for c in coefficients]) * sdot[:, None]
-        return times, q, v, torques.reshape(len(times), -1), wrenches.reshape(len(times), -1)
+        torques = coefficients.arm_torques(sdot, u, wrenches)
+        return times, coefficients.q, coefficients.dq * sdot[:, None], torques, wrenches.reshape(len(times), -1)
 
     def wrenches_at(self, coefficients, sdot, sddot, stage):
         """End-effector wrenches (K, 6) of the plan at a sample of ``stage``.
@@ -257,7 +252,7 @@ class Plan:
         """
         P = coefficients.required_wrench(sdot, sddot)
         if self.load_shares is not None:
-            return np.outer(self.load_shares[stage], P) + self.problem.internal_wrench
+            return self._split_wrenches(P, stage)
         with self.problem.lock:
             return self._lpp_wrenches(coefficients, sdot, sddot, P)
 
