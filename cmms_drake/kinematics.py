@@ -104,10 +104,11 @@ def _planar_ik(lengths, base, elbow_sign, x, dx, ddx, singular_sin):
     l1, l2, l3 = lengths[0], lengths[1], lengths[2]
     m = x.shape[0]
     q, dq, ddq = np.zeros((m, 3)), np.zeros((m, 3)), np.zeros((m, 3))
-    cosines = np.empty(m)
+    cosines, wrist = np.empty(m), np.empty((m, 2))
     for k in range(m):
         wx = x[k, 0] - l3 * np.cos(x[k, 2]) - base[0]
         wy = x[k, 1] - l3 * np.sin(x[k, 2]) - base[1]
+        wrist[k, 0], wrist[k, 1] = wx, wy
         cosines[k] = (wx * wx + wy * wy - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
         if not abs(cosines[k]) <= 1.0:
             return q, dq, ddq, _OUT_OF_REACH, k
@@ -117,9 +118,7 @@ def _planar_ik(lengths, base, elbow_sign, x, dx, ddx, singular_sin):
         q[k, 1] = q2
         if abs(np.sin(q2)) < singular_sin:
             return q, dq, ddq, _SINGULAR, k
-        wx = x[k, 0] - l3 * np.cos(x[k, 2]) - base[0]
-        wy = x[k, 1] - l3 * np.sin(x[k, 2]) - base[1]
-        q[k, 0] = np.arctan2(wy, wx) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
+        q[k, 0] = np.arctan2(wrist[k, 1], wrist[k, 0]) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
         q[k, 2] = x[k, 2] - q[k, 0] - q2
         a1, a2, a3 = q[k, 0], q[k, 0] + q2, q[k, 0] + q2 + q[k, 2]
         s1, s2, s3 = l1 * np.sin(a1), l2 * np.sin(a2), l3 * np.sin(a3)
