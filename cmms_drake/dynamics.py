@@ -33,7 +33,7 @@ from cmms_drake.errors import CmmsError, plain
 from cmms_drake.continuation import ContinuationJointPath
 from cmms_drake.kinematics import GivenArmPath, PlanarArmPath, SystemJointPath
 from cmms_drake.model import build_plant
-from cmms_drake.path import ObjectPath, check_path_parameter
+from cmms_drake.path import ObjectPath, check_path_parameter, check_path_parameters
 from cmms_drake.pose_path import CheckedPath, PlanarPosePath, PosePath, as_pose_path
 from cmms_drake.symbolic_dynamics import SymbolicCoefficients
 from cmms_drake.system import as_system
@@ -255,7 +255,7 @@ class PathDynamics:
 
     def evaluate_many(self, s):
         """The :class:`CoefficientSeries` at the values of ``s`` (m,), in [0, 1]."""
-        s = check_path_parameters(s)
+        s = check_path_parameters(np.atleast_1d(s))
         with self.lock:
             if self._memo is None:
                 return self._evaluate_many(s)
@@ -268,7 +268,7 @@ class PathDynamics:
         """The object's terms of eq. (6) and eq. (8) alone at ``s`` (m,): a series with ``s``,
         ``H``, ``c_v``, ``c_g`` (m, 6) and ``path_frame`` (m, 6, 6) (no joint path is needed:
         cheaper than :meth:`evaluate_many` where the symbolic route has the object's inertia)."""
-        s = check_path_parameters(s)
+        s = check_path_parameters(np.atleast_1d(s))
         if self._symbolic is None:
             return self.evaluate_many(s)
         points = self.pose_path.evaluate_many(s)
@@ -389,16 +389,6 @@ def check_corners(path, num_samples=CORNER_SAMPLES):
             f"the path's velocity V = [w; p'] jumps by {jump:.3g} (of {scale:.3g}) at s = {0.5 * (low + high):.6g}: "
             "a corner, which the planner would pass at full speed; split the path there and plan "
             "each piece to rest (sdot_end=0), or smooth the corner")
-
-
-def check_path_parameters(s):
-    """``s`` as a 1-D float array in [0, 1], or the package's error (see check_path_parameter)."""
-    values = np.atleast_1d(s)
-    if values.dtype.kind == "f" and values.ndim == 1:
-        if not np.all((values >= 0.0) & (values <= 1.0)):  # NaN fails too
-            check_path_parameter(values[~((values >= 0.0) & (values <= 1.0))][0])
-        return values.astype(float, copy=True)
-    return np.array([check_path_parameter(value) for value in values.ravel()])
 
 
 def check_speed(sdot, s=None):

@@ -44,6 +44,26 @@ def check_path_parameter(s):
     return value
 
 
+def check_path_parameters(s):
+    """``s`` (m,) as a float array in [0, 1], or the package's error (bools and strings are not
+    numbers)."""
+    values = np.asarray(s)
+    given = values if isinstance(s, np.ndarray) else np.asarray(s, dtype=object)  # a list keeps its bools
+    if values.dtype.kind in "bSU" or (given.dtype.kind == "O" and any(
+            isinstance(value, (bool, np.bool_, str, bytes)) for value in given.ravel())):
+        raise CmmsError(f"path parameters s must be numbers (not bools or strings), got {plain(s)}")
+    try:
+        values = values.astype(float)
+    except (TypeError, ValueError):
+        raise CmmsError(f"path parameters s must be numbers, got {type(s).__name__}") from None
+    if values.ndim != 1:
+        raise CmmsError(f"path parameters s must be a 1-D array, got shape {values.shape}")
+    outside = ~((values >= 0.0) & (values <= 1.0))  # NaN fails too
+    if outside.any():
+        raise CmmsError(f"path parameters s must lie in [0, 1], got {values[outside.argmax()]:.6g}")
+    return values
+
+
 class ObjectPath:
     """Base class of planar object paths, s in [0, 1] (normalized: the paper's switching points lie in it).
 

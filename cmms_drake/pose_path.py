@@ -24,7 +24,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose, PiecewiseQuaternionSlerp
 
 from cmms_drake.errors import CmmsError, plain, real_array
-from cmms_drake.path import ObjectPath, check_path_parameter, checked_path_points
+from cmms_drake.path import ObjectPath, check_path_parameter, check_path_parameters, checked_path_points
 from cmms_drake.plane import PLANE_NORMAL, plane_vector_to_world
 
 #: How far R R^T may be from I and det R from 1 (max abs) for R to count as a rotation.
@@ -233,7 +233,7 @@ def checked_points(path, s):
             but four finite arrays of those shapes with rotation matrices R (orthonormal,
             det +1, to 1e-9); the message names the field and the first bad s.
     """
-    s = _path_parameters(s)
+    s = check_path_parameters(s)
     name = type(path).__name__
     try:
         point = path.evaluate_many(s)
@@ -291,20 +291,6 @@ def _interval(name, trajectory, kind):
     if not np.all(np.isfinite(interval)):
         raise CmmsError(f"the {name} trajectory must span a finite interval, got [{interval[0]!r}, {interval[1]!r}] s")
     return interval
-
-
-def _path_parameters(s):
-    """``s`` as a float array (m,) in [0, 1], or the package's error."""
-    try:
-        array = np.asarray(s, dtype=float)
-    except (TypeError, ValueError):
-        raise CmmsError(f"path parameters s must be numbers, got {type(s).__name__}") from None
-    if array.ndim != 1:
-        raise CmmsError(f"path parameters s must be a 1-D array, got shape {array.shape}")
-    outside = ~((array >= 0.0) & (array <= 1.0))
-    if outside.any():
-        raise CmmsError(f"path parameters s must lie in [0, 1], got {array[outside.argmax()]:.6g}")
-    return array
 
 
 def _field(name, field, value, s):

@@ -10,7 +10,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose, PiecewiseQuaternionSlerp
 
 from cmms_drake.errors import CmmsError
-from cmms_drake.path import StraightLinePath
+from cmms_drake.path import StraightLinePath, check_path_parameters
 from cmms_drake.plane import plane_to_world
 from cmms_drake.pose_path import (LinearPosePath, PiecewisePosePath, PlanarPosePath, PosePath, PosePoint,
                                   checked_points)
@@ -301,3 +301,19 @@ def test_checked_points_refuses_non_tuple_result():
 def test_checked_points_refuses_bad_path_parameters(s, message):
     with pytest.raises(CmmsError, match=re.escape(message)):
         checked_points(PATHS["linear"](), s)
+
+
+@pytest.mark.parametrize("s, message", [([0.5, True], "not bools or strings"), (["0.5"], "not bools or strings"),
+                                        ([0.5, object()], "must be numbers"), ([[0.5]], "must be a 1-D array"),
+                                        ([-0.1], "must lie in [0, 1], got -0.1")])
+def test_path_parameters_are_numbers_in_the_unit_interval(s, message):
+    with pytest.raises(CmmsError, match=re.escape(message)):
+        check_path_parameters(s)
+
+
+def test_path_parameters_come_back_as_a_float_copy():
+    given = np.array([0.0, 0.5, 1.0])
+    checked = check_path_parameters(given)
+    assert checked.dtype == float and checked is not given
+    np.testing.assert_array_equal(checked, given)
+    np.testing.assert_array_equal(check_path_parameters([0, 1]), [0.0, 1.0])
