@@ -200,3 +200,57 @@ def u_interval(lines, verts, count, x):
         else:  # (nearly) level with x: the edge's ends
             low, high = min(low, u0, u1), max(high, u0, u1)
     return low <= high, low, high
+
+
+@njit(cache=True, error_model="numpy")
+def backward_pass(lines, verts, counts, deltas, x_end, x_cap):
+    """TOPP-RA's backward pass over polygon stages (as :func:`cmms_drake.reachability.controllable_sets`
+    over their ``x_range``): the controllable sets K (N + 1, 2) of sdot^2, capped at ``x_cap``,
+    and the stage where they end (-1: none; N: x_end is not admissible at the last gridpoint)."""
+    N = counts.size - 1
+    K = np.full((N + 1, 2), x_end)
+    if not u_interval(lines[N], verts[N], counts[N], x_end)[0]:
+        return K, N
+    for i in range(N - 1, -1, -1):
+        low, high = (-np.inf, np.inf) if deltas[i] == 0.0 else (K[i + 1, 0], K[i + 1, 1])
+        found, x_low, x_high = x_extent(lines[i], verts[i], counts[i], deltas[i], low, high)
+        if not found:
+            return K, i
+        K[i, 0], K[i, 1] = x_low, min(x_high, x_cap)
+    return K, -1
+
+
+@njit(cache=True, error_model="numpy")
+def forward_pass(lines, verts, counts, deltas, K, x_start):
+    """TOPP-RA's forward pass over polygon stages (as :func:`cmms_drake.reachability.reachability`
+    over their ``u_bounds``): sdot^2 (N + 1,), sddot (N,) and the stage where the controllable
+    sets were lost (-1: none)."""
+    N = counts.size - 1
+    x, u = np.zeros(N + 1), np.zeros(N)
+    x[0] = min(max(x_start, K[0, 0]), K[0, 1])
+    for i in range(N):
+        found, _, high = reaching_interval(lines[i], verts[i], counts[i], deltas[i], x[i], K[i + 1, 0],
+                                            K[i + 1, 1])
+        if not found:
+            return x, u, i
+        if high >= 0.999 * U_BOX:
+            high = np.inf
+        delta = deltas[i]
+        x[i + 1] = min(max(x[i] + 2.0 * delta * high, K[i + 1, 0]), K[i + 1, 1])
+        u[i] = (x[i + 1] - x[i]) / (2.0 * delta)
+    return x, u, -1
+
+
+@njit(cache=True, error_model="numpy")
+def reaching_interval(lines, verts, count, delta, x, low_next, high_next):
+    """(found, least u, largest u) of the polygon at sdot^2 = x with x + 2 delta u in
+    [low_next, high_next]; a band that meets the interval only within 1e-9 gives its middle."""
+    found, low, high = u_interval(lines, verts, count, x)
+    if not found or delta <= 0.0:
+        return found, low, high
+    low, high = max(low, (low_next - x) / (2.0 * delta)), min(high, (high_next - x) / (2.0 * delta))
+    if low > high:
+        if low - high > 1e-9 * max(1.0, abs(low)):
+            return False, low, high
+        low = high = 0.5 * (low + high)
+    return True, low, high

@@ -3,7 +3,8 @@
 A backward pass computes the controllable sets K_i = [x_lo, x_hi] of sdot^2
 (from which the end speed can still be reached), then a forward greedy pass
 takes the largest sddot at each stage that keeps the next sdot^2 in K_{i+1}.
-The passes know the stages only through ``x_range`` and ``u_bounds``.
+The passes know the stages only through ``x_range`` and ``u_bounds``, or through the stage
+sequence's own ``backward_pass`` and ``forward_pass`` where it has them (compiled).
 """
 
 from typing import NamedTuple
@@ -35,19 +36,31 @@ class Profile(NamedTuple):
 def controllable_sets(stages, gridpoints, x_end):
     """Backward pass: K_i for i = N..0 (shape (N + 1, 2)); raises InfeasibleError."""
     N = len(gridpoints) - 1
-    if stages[N].u_bounds(x_end) is None:
+    K, failed = stages.backward_pass(x_end) if hasattr(stages, "backward_pass") else _backward_pass(stages, x_end)
+    if failed == N:
         raise InfeasibleError(f"the end speed sdot^2 = {x_end:.6g} is not admissible at s = "
                               f"{gridpoints[N]:.6g}", float(gridpoints[N]), float(np.sqrt(x_end)))
-    K = [(float(x_end), float(x_end))] * (N + 1)
+    if failed >= 0:
+        raise InfeasibleError(
+            f"from no speed at s = {gridpoints[failed]:.6g} can the arms still brake (or hold the "
+            "object) within their limits to reach the end speed: the path cannot be traversed",
+            float(gridpoints[failed]), None)
+    return K
+
+
+def _backward_pass(stages, x_end):
+    """The backward pass over the stages' ``x_range``: K (N + 1, 2) and the stage where it
+    ends (-1: none; N: x_end is not admissible at the last gridpoint)."""
+    N = len(stages) - 1
+    K = np.full((N + 1, 2), float(x_end))
+    if stages[N].u_bounds(x_end) is None:
+        return K, N
     for i in range(N - 1, -1, -1):
-        step = stages[i].x_range(K[i + 1])
+        step = stages[i].x_range((K[i + 1, 0], K[i + 1, 1]))
         if step is None:
-            raise InfeasibleError(
-                f"from no speed at s = {gridpoints[i]:.6g} can the arms still brake (or hold the "
-                "object) within their limits to reach the end speed: the path cannot be traversed",
-                float(gridpoints[i]), None)
-        K[i] = (float(step[0]), float(step[1]))
-    return np.array(K)
+            return K, i
+        K[i] = step
+    return K, -1
 
 
 def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
@@ -63,6 +76,20 @@ def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
             f"the start speed sdot^2 = {x_start:.6g} at s = {gridpoints[0]:.6g} is outside the "
             f"controllable set [{K[0, 0]:.6g}, {K[0, 1]:.6g}]: the end cannot be reached from it",
             float(gridpoints[0]), float(np.sqrt(max(x_start, 0.0))))
+    if hasattr(stages, "forward_pass"):
+        x, u, failed = stages.forward_pass(K, x_start)
+        alpha = None
+    else:
+        x, u, alpha, failed = _forward_pass(stages, gridpoints, K, x_start)
+    if failed >= 0:
+        raise InfeasibleError(f"forward pass lost the controllable set at s = {gridpoints[failed]:.6g}",
+                              float(gridpoints[failed]), float(np.sqrt(x[failed])))
+    return Profile(gridpoints, x, u, alpha, K)
+
+
+def _forward_pass(stages, gridpoints, K, x_start):
+    """The greedy forward pass over the stages' ``u_bounds``: sdot^2 (N + 1,), sddot (N,), the
+    split of each stage (:func:`stage_splits`) and the stage where K was lost (-1: none)."""
     N = len(gridpoints) - 1
     x, u, alpha = [0.0] * (N + 1), [0.0] * N, []
     grid, sets = gridpoints.tolist(), K.tolist()  # floats: the loop is Python's
@@ -70,8 +97,7 @@ def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
     for i in range(N):
         step = stages[i].u_bounds(x[i], sets[i + 1], sides=(+1,))
         if step is None:
-            raise InfeasibleError(f"forward pass lost the controllable set at s = {grid[i]:.6g}",
-                                  grid[i], float(np.sqrt(x[i])))
+            return np.array(x), np.array(u), None, i
         delta = grid[i + 1] - grid[i]
         x[i + 1] = min(max(x[i] + 2.0 * delta * step.u_max, sets[i + 1][0]), sets[i + 1][1])
         u[i] = (x[i + 1] - x[i]) / (2.0 * delta)
@@ -81,8 +107,7 @@ def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
         clipped = abs(u[i] - step.u_max) > 1e-9 * max(1.0, abs(step.u_max)) \
             or abs(step.u_max - cap) <= 1e-9 * max(1.0, abs(cap))
         alpha.append(stages[i].split_at(x[i], u[i]) if clipped else step.alpha_max)
-    x, u = np.array(x), np.array(u)
-    return Profile(gridpoints, x, u, stage_splits(alpha), K)
+    return np.array(x), np.array(u), stage_splits(alpha), -1
 
 
 def stage_splits(values):

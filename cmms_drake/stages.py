@@ -10,6 +10,10 @@ below):
   in one stage (a controllable-set step of TOPP-RA);
 * ``max_x()``: the maximum-velocity curve (MVC) at s_i, as sdot^2.
 
+A sequence of stages may also answer TOPP-RA's two passes over all its stages at once
+(``backward_pass``, ``forward_pass``: :class:`PolygonStages`, compiled); the integrator uses
+them where they exist.
+
 :class:`LppStage` answers with the linear program of Sec. 3.3 (torques and
 wrenches stay decision variables); :class:`PolygonStage` gives the same answers from the
 stage's exact admissible polygon (:mod:`cmms_drake.circuits`), without a solver. :class:`SplitStage` answers for OLD
@@ -21,6 +25,7 @@ the next gridpoint at (sddot, sdot^2 + 2 delta sddot), with the same alpha.
 """
 
 import functools
+from collections.abc import Sequence
 from typing import NamedTuple, Optional
 
 import numpy as np
@@ -297,16 +302,11 @@ class PolygonStage:
 
     def u_bounds(self, x, next_range=None, sides=(-1, +1)):
         """The extreme sddot at sdot^2 = x reaching ``next_range`` (both sides come at once)."""
-        found, low, high = polygons.u_interval(self.lines, self.vertices, self.count, float(x))
+        low_next, high_next = (-np.inf, np.inf) if next_range is None else next_range
+        found, low, high = polygons.reaching_interval(self.lines, self.vertices, self.count, self.delta, float(x),
+                                                      float(low_next), float(high_next))
         if not found:
             return None
-        if next_range is not None and self.delta > 0.0:
-            reach_low, reach_high = _next_u_interval(x, self.delta, next_range)
-            low, high = max(low, reach_low), min(high, reach_high)
-            if low > high:  # the band touches the polygon only within rounding, or misses it
-                if low - high > 1e-9 * max(1.0, abs(low)):
-                    return None
-                low = high = 0.5 * (low + high)
         unbounded = 0.999 * polygons.U_BOX
         return StageStep(-np.inf if low <= -unbounded else low, np.inf if high >= unbounded else high,
                          None, None)
@@ -332,8 +332,48 @@ class PolygonStage:
         return self._explain().reason()
 
 
+class PolygonStages(Sequence):
+    """The :class:`PolygonStage` of each gridpoint, held as arrays: a stage object is made when
+    it is asked for, and TOPP-RA's passes run over all stages in compiled code
+    (:meth:`backward_pass`, :meth:`forward_pass`, the stage operations' own loops).
+
+    Args:
+        lines, vertices, counts: the stages' polygons (:mod:`cmms_drake.polygons`), (N + 1, L, 3),
+            (N + 1, L, 2) and (N + 1,).
+        deltas: s_{i+1} - s_i, shape (N + 1,) (0 last).
+        explain: ``explain(i)`` returns the :class:`LppStage` of stage i (for its ``reason``).
+    """
+
+    def __init__(self, lines, vertices, counts, deltas, explain):
+        self.lines, self.vertices, self.counts, self.deltas = lines, vertices, counts, deltas
+        self._explain = explain
+        self._stages = [None] * counts.size
+
+    def __len__(self):
+        return self.counts.size
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        i = range(len(self))[i]
+        if self._stages[i] is None:
+            self._stages[i] = PolygonStage(self.lines[i], self.vertices[i], self.counts[i], self.deltas[i],
+                                           lambda: self._explain(i))
+        return self._stages[i]
+
+    def backward_pass(self, x_end):
+        """K (N + 1, 2) and the stage where the pass ends (-1: none), as
+        :func:`~cmms_drake.reachability.controllable_sets` over the stages' ``x_range``."""
+        return polygons.backward_pass(self.lines, self.vertices, self.counts, self.deltas, float(x_end), MAX_X)
+
+    def forward_pass(self, K, x_start):
+        """sdot^2 (N + 1,), sddot (N,) and the stage where K was lost (-1: none), as
+        :func:`~cmms_drake.reachability.reachability` over the stages' ``u_bounds``."""
+        return polygons.forward_pass(self.lines, self.vertices, self.counts, self.deltas, K, float(x_start))
+
+
 def polygon_stages(planes, deltas, interpolation, explain):
-    """The :class:`PolygonStage` of each gridpoint.
+    """The :class:`PolygonStages` of the gridpoints.
 
     Args:
         planes: each gridpoint's half-planes a u + b x <= c, shape (N + 1, H, 3)
@@ -343,7 +383,7 @@ def polygon_stages(planes, deltas, interpolation, explain):
         explain: ``explain(i)`` returns the :class:`LppStage` of stage i (for its ``reason``).
     """
     lines, vertices, counts = polygons.polygons(np.ascontiguousarray(planes), MAX_X)
+    deltas = np.asarray(deltas, dtype=float)
     if interpolation:
-        lines, vertices, counts = polygons.stage_polygons(lines, vertices, counts, np.asarray(deltas, dtype=float))
-    return [PolygonStage(lines[i], vertices[i], counts[i], deltas[i], lambda i=i: explain(i))
-            for i in range(len(deltas))]
+        lines, vertices, counts = polygons.stage_polygons(lines, vertices, counts, deltas)
+    return PolygonStages(lines, vertices, counts, deltas, explain)

@@ -6,7 +6,9 @@ from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from cmms_drake import CmmsProblem, paper_scenario, three_planar_arms
 from cmms_drake import circuits
+from cmms_drake.errors import InfeasibleError
 from cmms_drake.planning import build_stages, plan
+from cmms_drake.reachability import reachability
 from cmms_drake.stages import LppStage, PolygonStage
 from paths import TurningArc
 
@@ -64,6 +66,28 @@ def test_polygon_stages_answer_as_the_lp(problem, monkeypatch, discretization):
         above = 1.01 * top_slow + 1e-6
         assert fast[i].u_bounds(above) is None and slow[i].u_bounds(above) is None
     assert compared >= 10
+
+
+@pytest.mark.parametrize("discretization", ["interpolation", "collocation"])
+def test_compiled_passes_equal_the_passes_over_each_stage(problem, discretization):
+    """PolygonStages' backward and forward passes against reachability over the same stages one
+    at a time (a plain list has no passes of its own): bit for bit, and the same failures."""
+    grid = np.linspace(0.0, 1.0, 61)
+    stages = build_stages(problem, "lpp", grid, discretization)
+    for x_start, x_end in ((0.0, 0.0), (0.3, 0.0), (0.0, 1e6)):
+        outcomes = []
+        for staged in (stages, list(stages)):
+            try:
+                outcomes.append(reachability(staged, grid, x_start, x_end))
+            except InfeasibleError as error:
+                outcomes.append(str(error))
+        fast, slow = outcomes
+        if isinstance(slow, str):
+            assert fast == slow
+            continue
+        for field in ("x", "u", "controllable"):
+            np.testing.assert_array_equal(getattr(fast, field), getattr(slow, field))
+        assert fast.alpha is None and slow.alpha is None
 
 
 @pytest.mark.parametrize("integrator", ["reachability", "switching"])
