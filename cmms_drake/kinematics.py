@@ -210,11 +210,11 @@ class PlanarArmPath:
         return 1.0 - elbow_cosine(self.geometry, x) ** 2
 
     def _check_singularities(self, margin):
-        """The least sin^2 q2 near every local minimum of the samples' ``margin``, by golden-section
-        search: below :data:`SINGULAR_SIN_Q2` squared it is an UnreachableError."""
+        """The least sin^2 q2 near every local minimum of the samples' ``margin``, by grid
+        refinement (:func:`_grid_minima`): below :data:`SINGULAR_SIN_Q2` squared it is an UnreachableError."""
         minima = np.flatnonzero((margin[1:-1] <= margin[:-2]) & (margin[1:-1] <= margin[2:])) + 1
         k = np.concatenate([[0, len(margin) - 1], minima])
-        found = _golden_minima(self._stretch, self._s[np.maximum(k - 1, 0)], self._s[np.minimum(k + 1, len(margin) - 1)])
+        found = _grid_minima(self._stretch, self._s[np.maximum(k - 1, 0)], self._s[np.minimum(k + 1, len(margin) - 1)])
         for s, value in zip(*found):
             if value < SINGULAR_SIN_Q2 ** 2:
                 why = ("leaves its reach" if value < 0 else "folds or stretches (sin q2 = 0)" if value < 1e-18
@@ -232,30 +232,24 @@ def elbow_cosine(geometry, x):
     return (np.einsum("ij,ij->i", wrist, wrist) - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
 
 
-def _golden_minima(f, low, high, tolerance=1e-10):
-    """(x, f(x)), each (k,), at the least value of ``f`` on each [low_i, high_i] (k,) by
-    golden-section searches side by side (exact for one local minimum in each; the ends count
-    too). ``f`` maps an array of x to an array of values."""
-    ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    a, b = np.array(low, dtype=float), np.array(high, dtype=float)
-    c, d = b - ratio * (b - a), a + ratio * (b - a)
-    fc, fd = f(c), f(d)
-    while True:
-        active = b - a > tolerance
-        if not active.any():
-            break
-        left = active & (fc < fd)
-        right = active & ~(fc < fd)
-        b, d, fd = np.where(left, d, b), np.where(left, c, d), np.where(left, fc, fd)
-        a, c, fc = np.where(right, c, a), np.where(right, d, c), np.where(right, fd, fc)
-        c = np.where(left, b - ratio * (b - a), c)
-        d = np.where(right, a + ratio * (b - a), d)
-        values = f(np.where(left, c, d))
-        fc, fd = np.where(left, values, fc), np.where(right, values, fd)
+def _grid_minima(f, low, high, tolerance=1e-10, points=33):
+    """(x, f(x)), each (k,), at the least value of ``f`` on each [low_i, high_i] (k,), the ends
+    included: each round samples every interval at ``points`` points in one call of ``f`` and
+    keeps one spacing either side of its least sample, until the intervals are ``tolerance``
+    wide (exact for one local minimum in each interval; 8 rounds from the reference samples'
+    spacing). ``f`` maps an array of x to an array of values."""
+    low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    a, b = low.copy(), high.copy()
+    fractions = np.linspace(0.0, 1.0, points)
+    columns = np.arange(a.size)
+    while np.any(b - a > tolerance):
+        x = a[:, None] + (b - a)[:, None] * fractions
+        best = x[columns, np.argmin(f(x.ravel()).reshape(x.shape), axis=1)]
+        spacing = (b - a) / (points - 1)
+        a, b = np.maximum(low, best - spacing), np.minimum(high, best + spacing)
     x = np.stack([low, high, 0.5 * (a + b)])
     values = f(x.ravel()).reshape(x.shape)
     best = np.argmin(values, axis=0)
-    columns = np.arange(x.shape[1])
     return x[best, columns], values[best, columns]
 
 

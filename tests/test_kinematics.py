@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from cmms_drake import UnreachableError, paper_scenario, CmmsProblem
-from cmms_drake.kinematics import ArmGeometry, inverse_kinematics
+from cmms_drake.kinematics import ArmGeometry, _grid_minima, inverse_kinematics
 from cmms_drake.model import plane_to_world, tip_to_bar
 
 
@@ -62,3 +62,16 @@ def test_unreachable_path_end_names_s_and_arm():
 def test_unreachable_error_is_value_error():
     with pytest.raises(ValueError, match="arm 2"):
         CmmsProblem(paper_scenario("5.1", base_positions=((0.0, 0.0), (3.0, 0.0))))
+
+
+def test_grid_minima_find_each_intervals_least_value_ends_included():
+    calls = []
+
+    def f(x):
+        calls.append(x.size)
+        return (x - 0.3037) ** 2 * (1.0 + x)
+
+    s, values = _grid_minima(f, [0.29, 0.31, 0.2], [0.31, 0.33, 0.25])
+    np.testing.assert_allclose(s, [0.3037, 0.31, 0.25], atol=1e-10)  # inside; at a low end; at a high end
+    np.testing.assert_allclose(values, f(s), rtol=0.0, atol=0.0)
+    assert len(calls) <= 10  # rounds of one call each, not one call per golden-section step
