@@ -21,6 +21,7 @@ The UR5 of the ``example-robot-data`` package (``pip install
 import importlib.metadata
 import logging
 import os
+import threading
 from typing import NamedTuple
 import xml.etree.ElementTree as ET
 
@@ -119,7 +120,8 @@ def load_arm(plant, model, name, base_pose, package_paths=None, base_frame=None,
     scratch = MultibodyPlant(0.0)  # the Parser does not keep its plant alive
     parser = _parser(scratch, name, package_paths)
     path = _model_path(parser.package_map(), model, name)
-    text = _model_text(path, parser.package_map(), name, plant.geometry_source_is_registered())
+    text = _remembered_model_text(path, parser.package_map(), name, plant.geometry_source_is_registered(),
+                                  package_paths)
     if trial:
         _attach(parser, path, text, name, base_pose, base_frame)  # a dry run: its errors leave `plant` untouched
     return _attach(_parser(plant, name, package_paths), path, text, name, base_pose, base_frame)
@@ -302,15 +304,36 @@ def _check_tree(plant, instance, frame, name):
                         f"{frame.name()!r} and would float")
 
 
+_TEXTS, _TEXTS_LOCK = {}, threading.Lock()
+
+
+def _remembered_model_text(path, packages, name, geometry, package_paths):
+    """The text of :func:`_model_text`, made once per version of the file (its path, size and
+    modification time), ``geometry`` and ``package_paths``, its notes logged at every load: a
+    sweep over many scenarios reads its arms' files once (a mesh file changed within the
+    process is not seen)."""
+    stat = os.stat(path)
+    paths = tuple(sorted((str(package), str(directory)) for package, directory in (package_paths or {}).items()))
+    key = (path, stat.st_mtime_ns, stat.st_size, bool(geometry), paths)
+    with _TEXTS_LOCK:
+        if key not in _TEXTS:
+            _TEXTS[key] = _model_text(path, packages, name, geometry)
+        text, notes = _TEXTS[key]
+    if notes:
+        logger.warning("arm %r: Drake cannot use %d meshes of %s in their roles; replaced: %s",
+                       name, len(notes), path, "; ".join(notes))
+    return text
+
+
 def _model_text(path, packages, name, geometry):
     """The URDF/SDF text of ``path`` with relative URIs made file:// URLs and, with
     ``geometry``, every mesh Drake cannot use in its role replaced by its bounding box (.stl)
-    or dropped (a warning on ``cmms_drake`` says which); None if the file is neither URDF nor
-    SDF. Drake parses a model from text about fifty times faster than from its file (whose
+    or dropped, and the notes of what was replaced (for a warning on ``cmms_drake``); None for
+    the text if the file is neither URDF nor SDF. Drake parses a model from text about fifty times faster than from its file (whose
     parse resolves the file's context anew each time: about 25 ms for the paper's arm)."""
     meshes = {".urdf": _UrdfMeshes, ".sdf": _SdfMeshes}.get(os.path.splitext(path)[1].lower())
     if meshes is None:
-        return None
+        return None, []
     try:
         for _, (prefix, uri) in ET.iterparse(path, events=("start-ns",)):
             ET.register_namespace(prefix, uri)  # keep drake:... tags as they are spelled
@@ -323,11 +346,8 @@ def _model_text(path, packages, name, geometry):
                  for note in [_replace_mesh(meshes, link, element, usable, directory, packages)] if note]
     except (OSError, RuntimeError, ET.ParseError, ValueError) as error:
         raise CmmsError(f"arm {name!r}: cannot read the meshes of its model {path!r}: {error}") from None
-    if notes:
-        logger.warning("arm %r: Drake cannot use %d meshes of %s in their roles; replaced: %s",
-                       name, len(notes), path, "; ".join(notes))
     meshes.make_uris_absolute(root, directory)
-    return ET.tostring(root, encoding="unicode")
+    return ET.tostring(root, encoding="unicode"), notes
 
 
 def _replace_mesh(meshes, link, element, usable, directory, packages):

@@ -1,5 +1,6 @@
 import importlib.metadata
 import logging
+import os
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -341,3 +342,20 @@ def test_missing_example_robot_data_says_which_extra(monkeypatch):
     with pytest.raises(robots.MissingExtraError, match=r"pip install 'cmms_drake\[robots\]'"):
         robots.ur5_urdf()
     assert issubclass(robots.MissingExtraError, CmmsError)
+
+
+def test_a_changed_model_file_is_read_again(tmp_path):
+    file = tmp_path / "arm.urdf"
+
+    def tip_mass(mass):  # the same size of file each time: its modification time tells the versions
+        file.write_text(f'<robot name="arm"><link name="base"/><link name="tip"><inertial><mass value="{mass}"/>'
+                        '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+                        '<joint name="j" type="revolute"><parent link="base"/><child link="tip"/>'
+                        '<axis xyz="0 0 1"/></joint></robot>')
+        os.utime(file, ns=(int(mass * 1e9), int(mass * 1e9)))
+        plant = MultibodyPlant(0.0)
+        arm = robots.load_arm(plant, str(file), "A", RigidTransform())
+        return plant.GetBodyByName("tip", arm).default_mass()
+
+    assert tip_mass(2.0) == 2.0
+    assert tip_mass(3.0) == 3.0
