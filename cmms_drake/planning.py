@@ -114,8 +114,12 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
             limits between gridpoints, where the stages do not constrain them.
             After planning, the least ratios are checked in every stage
             (interpolation: its middle; collocation: its end; switching: both
-            ends); stages beyond the tolerance are halved and the path is
-            planned again. None skips the check.
+            ends; densely in stages whose joint path bends within them);
+            stages beyond the tolerance are halved and the path is planned
+            again. None skips the check. The plan's wrench trajectory is linear
+            between its samples (ten a stage), so :func:`check_plan` can find it
+            past the limits by its interpolation error whatever the tolerance: up
+            to about 3e-4 on grids of ten gridpoints, less on finer ones.
         max_refinements: how many times at most (default 4) the stages are halved.
 
     Returns:
@@ -194,7 +198,7 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
         if not over.size:
             dense = _bent_stages(result)
             if dense.size:
-                excess = _Excess(*result.limit_ratios(DENSE_FRACTIONS, dense), problem.limits.names)
+                excess = _dense_excess(result, dense, problem.limits.names)
                 over = excess.stages_over(tolerance)
                 result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = np.maximum(
                     [result.torque_ratio, result.velocity_ratio, result.acceleration_ratio], excess.kind_ratios)
@@ -310,16 +314,19 @@ class _Excess:
             float(self.ratios[k]))
 
 
-#: Where plan() checks the stages whose joint path bends within them (:func:`_bent_stages`).
-DENSE_FRACTIONS = np.linspace(0.0, 1.0, 9)[1:-1]
+#: How densely plan() checks the stages whose joint path bends within them (:func:`_bent_stages`):
+#: intervals a stage, times its duration in median stage durations (rounded up), so that the long
+#: stages at rest's side, where s(t) is far from linear, are sampled as densely in time.
+DENSE_INTERVALS = 8
 #: A stage bends where q' or q'' at its middle leaves the mean of its ends by this share of their
-#: largest value along the path (near a fold of an arm, for one).
-BEND_TOLERANCE = 1e-2
+#: largest value along the path (near a fold of an arm, or in the long stages of a coarse grid:
+#: there the limit ratio's peak within the stage can sit far from the sample checked).
+BEND_TOLERANCE = 1e-3
 
 
 def _bent_stages(result):
     """The stages whose q' or q'' is far from linear in s within them: there one checked sample
-    a stage cannot vouch for the motion, so plan() checks seven (:data:`DENSE_FRACTIONS`). Tested
+    a stage cannot vouch for the motion, so plan() checks more (:data:`DENSE_INTERVALS`). Tested
     at each stage's middle in time (where the reachability check sampled it)."""
     grid = result.gridpoints
     dynamics = result.problem.dynamics
@@ -334,6 +341,16 @@ def _bent_stages(result):
         linear = (1.0 - weight) * at_ends[:-1] + weight * at_ends[1:]
         bent |= np.abs(at_middles - linear).max(axis=1) > BEND_TOLERANCE * scale
     return np.flatnonzero(bent)
+
+
+def _dense_excess(result, stages, names):
+    """The :class:`_Excess` of ``stages`` (unique) at :data:`DENSE_INTERVALS` samples a median
+    stage duration."""
+    durations = np.diff(result.times)
+    counts = DENSE_INTERVALS * np.maximum(1, np.ceil(durations[stages] / np.median(durations))).astype(int)
+    parts = [result.limit_ratios(np.linspace(0.0, 1.0, count + 1)[1:-1], stages[counts == count])
+             for count in np.unique(counts)]
+    return _Excess(*(np.concatenate(values) for values in zip(*parts)), names)
 
 
 def _halved(gridpoints, stages):

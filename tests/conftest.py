@@ -6,9 +6,10 @@ import pytest
 import cmms_drake
 import cmms_drake.planning
 
-#: How far check_plan may find a returned plan past its limits: plan()'s default torque_tolerance,
-#: plus the difference between its samples and check_plan's (uniform in time, 10 a stage).
-CHECK_TOLERANCE = 1.5e-2
+#: How far check_plan may find a returned plan past its limits where its torque_tolerance is
+#: smaller: the plan's wrenches are linear between its samples, which passes the limits by up to
+#: about 3e-4 on coarse grids (a tolerance of 0 cannot hold there).
+WRENCH_INTERPOLATION = 1e-3
 
 
 _PLANNER = cmms_drake.planning.plan
@@ -19,11 +20,11 @@ _CHECKED = weakref.WeakSet()
 def checked_plan(*args, **options):
     result = _PLANNER(*args, **options)
     # plan()'s promise, for every plan the tests get: its limits hold by inverse dynamics at ten
-    # samples a stage (check_plan) within its torque_tolerance and the difference of the samples.
+    # samples a stage (check_plan) within its torque_tolerance.
     tolerance = options.get("torque_tolerance", 1e-2)
     if tolerance is not None and result not in _CHECKED:
         check = cmms_drake.check_plan(result, 10)
-        limit = 1.0 + max(tolerance, 0.0) + CHECK_TOLERANCE
+        limit = 1.0 + max(tolerance, WRENCH_INTERPOLATION)
         assert check.torque_ratio <= limit, (check.torque_ratio, check.worst_joint, check.worst_s)
         assert check.velocity_ratio <= limit and check.acceleration_ratio <= limit, check
         _CHECKED.add(result)

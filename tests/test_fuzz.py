@@ -4,11 +4,11 @@ The promise checked here, for every input (however wrong):
 
 * either ``cmms_drake.CmmsError`` (a ValueError subclass) with a non-empty message whose
   numbers are plain numbers (never ``np.float64(...)``/``array(...)`` reprs),
-* or a result within its limits: a plan by ``check_plan(plan, 10)`` within
-  1 + its torque_tolerance + 0.015 (torques, joint speeds, joint accelerations), with no
-  NaN in traversal_time, sdot, sddot or the sampled trajectories (positions, velocities,
-  torques, wrenches), and continuous joint paths (no step between consecutive samples
-  larger than the planned joint velocities explain),
+* or a result within its limits: a plan by ``check_plan(plan, 10)`` within 1 + its
+  torque_tolerance (at least 1e-3, see WRENCH_INTERPOLATION) (torques, joint speeds, joint
+  accelerations), with no NaN in traversal_time, sdot, sddot or the sampled trajectories
+  (positions, velocities, torques, wrenches), and continuous joint paths (no step between
+  consecutive samples larger than the planned joint velocities explain),
 * never a bare exception from numpy/Drake (IndexError, TypeError, RuntimeError, ...),
   never a hang (each example has a wall-clock watchdog).
 
@@ -49,8 +49,9 @@ from cmms_drake.simulation import simulate as _simulate
 _SCALE = os.environ.get("CMMS_FUZZ_EXAMPLES")
 _RANDOM = os.environ.get("CMMS_FUZZ_RANDOM", "") not in ("", "0")
 _TIMEOUT = float(os.environ.get("CMMS_FUZZ_TIMEOUT", "60"))
-#: check_plan samples differently from plan()'s own check (uniform in time, 10 a stage).
-CHECK_MARGIN = 0.015
+#: How far check_plan may find a plan past its limits where its torque_tolerance is smaller: the
+#: plan's wrenches are linear between its samples (a tolerance of 0 cannot hold there).
+WRENCH_INTERPOLATION = 1e-3
 #: What a message must not show: numpy reprs of numbers.
 NUMPY_REPR = re.compile(r"np\.(float|int|uint|bool|complex|str)\w*\(|array\(|dtype=")
 
@@ -194,7 +195,7 @@ def check_sound_plan(result, tolerance=1e-2):
                           f"velocities explain {allowed[tuple(bad[0])]:.6g}")
     if tolerance is not None:
         check = check_plan(result, 10)
-        limit = 1.0 + max(tolerance, 0.0) + CHECK_MARGIN
+        limit = 1.0 + max(tolerance, WRENCH_INTERPOLATION)
         for kind in ("torque_ratio", "velocity_ratio", "acceleration_ratio"):
             ratio = getattr(check, kind)
             assert np.isfinite(ratio) and ratio <= limit, (kind, ratio, check.worst_joint, check.worst_s)
@@ -654,7 +655,7 @@ def test_check_plan_resolution(small_plan, resolution):
     assume(resolution != 10**9)  # a valid but huge resolution is slow by design
     check = outcome_of("check_plan", lambda: check_plan(small_plan, resolution))
     if check is not None:
-        assert np.isfinite(check.torque_ratio) and check.torque_ratio <= 1.0 + 0.01 + CHECK_MARGIN, check
+        assert np.isfinite(check.torque_ratio) and check.torque_ratio <= 1.0 + 0.01, check
         _count("check_plan", "checked")
 
 
