@@ -69,17 +69,18 @@ class Circuits(NamedTuple):
 
     Attributes:
         support: (C, r + 1) row indices of each circuit.
-        weights: (m, C, r + 1) its null vector lambda (lambda^T G_S = 0; all zero where the
-            rows have rank < r there).
         complete: (m,) False at points where G itself has rank < r: their circuits are smaller
             sets, which the LP must stand in for.
-        offset, u_coef, x_coef: (m, C) lambda^T of the rows' offsets and coefficients.
+        offset, u_coef, x_coef: (m, C) lambda^T of the rows' offsets and coefficients, lambda
+            being the circuit's null vector (:meth:`weights`).
         per_ratio: (m, C) sum |lambda_j| tau_j^+ over its torque rows.
         low, high: (m, C) sum min and max of lambda_j lower_j, lambda_j upper_j over its other rows.
+        minors, index, scale: what :meth:`weights` computes lambda from: the rank-r minors of
+            the scaled rows (m, T), each circuit's minors without each member (C, r + 1) and
+            the rows' scale factors (m, rows).
     """
 
     support: np.ndarray
-    weights: np.ndarray
     complete: np.ndarray
     offset: np.ndarray
     u_coef: np.ndarray
@@ -87,6 +88,21 @@ class Circuits(NamedTuple):
     per_ratio: np.ndarray
     low: np.ndarray
     high: np.ndarray
+    minors: np.ndarray
+    index: np.ndarray
+    scale: np.ndarray
+
+    def weights(self, points, chosen):
+        """The null vectors lambda (lambda^T G_S = 0) of circuits ``chosen`` at ``points``
+        (index arrays that broadcast to a shape S): shape S + (r + 1,), all zero where the rows
+        have rank < r. Cramer's rule, normalized to max-norm 1 on the scaled rows, then scaled
+        back: the weights the sums were made with."""
+        points, chosen = np.broadcast_arrays(points, chosen)
+        signs = np.where(np.arange(self.index.shape[1]) % 2 == 0, 1.0, -1.0)
+        values = signs * self.minors[points[..., None], self.index[chosen]]
+        largest = np.abs(values).max(axis=-1, keepdims=True)
+        unit = np.divide(values, largest, out=np.zeros_like(values), where=largest > MINOR_TOLERANCE)
+        return unit * self.scale[points[..., None], self.support[chosen]]
 
 
 def slab_rows(coefficients, torque_limits, internal_bounds=None):
@@ -224,18 +240,17 @@ def circuits(rows):
     scale = _unit_rows(rows)
     minors = _minors(np.ascontiguousarray(rows.G * scale[:, :, None]), members, drops, starts)[:, starts[rank]:]
     complete = np.abs(minors).max(axis=1) > MINOR_TOLERANCE if support.shape[0] else np.full(m, rank == count)
-    weights, sums = _circuit_terms(minors, index, support, scale, *(np.ascontiguousarray(values) for values in (
+    sums = _circuit_terms(minors, index, support, scale, *(np.ascontiguousarray(values) for values in (
         rows.offset, rows.u_coef, rows.x_coef)), rows.lower, rows.upper, rows.torque)
-    return Circuits(support, weights, complete, *sums)
+    return Circuits(support, complete, *sums, minors, index, scale)
 
 
 @njit(cache=True)
 def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque):
-    """Each circuit's lambda from the minors (Cramer's rule, normalized to max-norm 1 on the
-    scaled rows, then scaled back) and the sums of :class:`Circuits`: weights (m, C, r + 1) and
-    the six sums (6, m, C)."""
+    """The six sums of :class:`Circuits` (6, m, C), each circuit's lambda taken from the minors
+    as :meth:`Circuits.weights` takes it (and not kept: the planner needs the sums alone)."""
     m, C, size = minors.shape[0], index.shape[0], index.shape[1]
-    weights, sums = np.zeros((m, C, size)), np.zeros((6, m, C))
+    sums = np.zeros((6, m, C))
     values = np.empty(size)
     for point in range(m):
         for c in range(C):
@@ -248,7 +263,6 @@ def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower,
             for k in range(size):
                 row = support[c, k]
                 w = values[k] / largest * scale[point, row]
-                weights[point, c, k] = w
                 sums[0, point, c] += w * offset[point, row]
                 sums[1, point, c] += w * u_coef[point, row]
                 sums[2, point, c] += w * x_coef[point, row]
@@ -257,7 +271,7 @@ def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower,
                 elif w != 0.0:
                     sums[4, point, c] += min(w * lower[row], w * upper[row])
                     sums[5, point, c] += max(w * lower[row], w * upper[row])
-    return weights, sums
+    return sums
 
 
 def half_planes(rows, found, kinematic=None):
@@ -269,7 +283,7 @@ def half_planes(rows, found, kinematic=None):
 
     Half-planes that bound nothing (an infinite side) are 0 u + 0 x <= 1.
     """
-    offset, u_coef, x_coef, per_ratio, low, high = found[3:]
+    offset, u_coef, x_coef, per_ratio, low, high = found[2:8]
     planes = [np.stack([u_coef, x_coef, per_ratio + high - offset], axis=2),
               np.stack([-u_coef, -x_coef, per_ratio - low + offset], axis=2)]
     if kinematic is not None:
@@ -334,7 +348,7 @@ def torque_ratios(rows, found, x, u):
     Returns:
         ratio (m,) and the joint (m,) of a torque row at its bound at the optimum (-1 if none).
     """
-    offset, u_coef, x_coef, per_ratio, low, high = found[3:]
+    offset, u_coef, x_coef, per_ratio, low, high = found[2:8]
     value = offset + u_coef * u[:, None] + x_coef * x[:, None]
     over = np.maximum(value - high, low - value)  # how far the fixed rows leave to the torques
     scale = FEASIBILITY_TOLERANCE * (np.abs(value) + np.abs(high) + np.abs(low) + 1.0)
@@ -347,6 +361,6 @@ def torque_ratios(rows, found, x, u):
     best = np.argmax(ratio, axis=1)
     points = np.arange(x.size)
     members = found.support[best]  # (m, r + 1)
-    weight = np.abs(found.weights[points, best]) * np.where(rows.torque[members] >= 0, rows.upper[members], 0.0)
+    weight = np.abs(found.weights(points, best)) * np.where(rows.torque[members] >= 0, rows.upper[members], 0.0)
     joint = rows.torque[members[points, np.argmax(weight, axis=1)]]
     return np.maximum(ratio[points, best], 0.0), np.where(weight.max(axis=1) > 0, joint, -1)

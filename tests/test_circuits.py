@@ -165,7 +165,11 @@ def test_half_planes_are_the_projection_of_random_slabs():
     found = circuits.circuits(rows)
     assert found.complete.all()
     G_S = rows.G[:, found.support]  # (m, C, r + 1, r)
-    np.testing.assert_allclose(np.einsum("mck,mckr->mcr", found.weights, G_S), 0.0, atol=1e-12)
+    weights = found.weights(np.arange(m)[:, None], np.arange(found.support.shape[0]))
+    np.testing.assert_allclose(np.einsum("mck,mckr->mcr", weights, G_S), 0.0, atol=1e-12)
+    for name in ("offset", "u_coef", "x_coef"):  # the weights the sums were made with
+        members = getattr(rows, name)[np.arange(m)[:, None, None], found.support]
+        np.testing.assert_allclose(np.einsum("mck,mck->mc", weights, members), getattr(found, name), rtol=1e-12)
     planes = circuits.half_planes(rows, found)
     agreed = 0
     for k in range(m):
