@@ -100,7 +100,11 @@ class CmmsProblem:
 
     def lpp_circuits(self, coefficients):
         """(rows, their :class:`~cmms_drake.circuits.Circuits`), or None (see :meth:`lpp_rows`; also
-        where the wrench rows lose rank at some point, whose circuits are then smaller sets)."""
+        where the wrench rows lose rank at some point, whose circuits are then smaller sets).
+        Made once per series: a plan's stages and its checks at the gridpoints share them."""
+        return coefficients.derived((self, "lpp circuits"), lambda: self._lpp_circuits(coefficients))
+
+    def _lpp_circuits(self, coefficients):
         rows = self.lpp_rows(coefficients)
         if rows is None:
             return None

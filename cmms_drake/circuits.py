@@ -274,6 +274,15 @@ def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower,
     return sums
 
 
+def take(rows, found, index):
+    """The :class:`SlabRows` and :class:`Circuits` of m points at the points ``index`` (k,)
+    (repeats allowed)."""
+    pointwise = lambda values, fields: values._replace(**{name: getattr(values, name)[index] for name in fields})
+    return (pointwise(rows, ("offset", "u_coef", "x_coef", "G")),
+            pointwise(found, ("complete", "offset", "u_coef", "x_coef", "per_ratio", "low", "high", "minors",
+                              "scale")))
+
+
 def half_planes(rows, found, kinematic=None):
     """The admissible set at each point as half-planes a u + b x <= c: shape (m, H, 3).
 

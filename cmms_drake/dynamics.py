@@ -122,6 +122,15 @@ class CoefficientSeries(Sequence):
         self.slices = slices
         for name in self._FIELDS:
             setattr(self, name, fields[name])
+        self._derived = {}
+
+    def derived(self, key, make):
+        """``make()``, made once for this series and remembered under ``key`` (quantities
+        derived from its points, such as a problem's circuits there; ``key`` names the problem
+        too)."""
+        if key not in self._derived:
+            self._derived[key] = make()
+        return self._derived[key]
 
     def __len__(self):
         return self.s.shape[0]
@@ -137,6 +146,14 @@ class CoefficientSeries(Sequence):
         index = np.asarray(index, dtype=int)
         values = {name: getattr(self, name)[index] for name in self._FIELDS if name != "J"}
         return CoefficientSeries(self.slices, J=tuple(J[index] for J in self.J), **values)
+
+    def merged(self, other, order):
+        """The points of this series, then those of ``other``, taken at ``order`` (indices
+        into both)."""
+        values = {name: np.concatenate([getattr(self, name), getattr(other, name)])[order]
+                  for name in self._FIELDS if name != "J"}
+        J = tuple(np.concatenate([mine, theirs])[order] for mine, theirs in zip(self.J, other.J))
+        return CoefficientSeries(self.slices, J=J, **values)
 
     def required_wrench(self, sdot, sddot):
         """P of eq. (2) at each point for sdot, sddot (m,): shape (m, 6)."""
@@ -263,6 +280,16 @@ class PathDynamics:
             if key not in self._memo:
                 self._memo[key] = self._evaluate_many(s)
             return self._memo[key]
+
+    def joint_motion(self, s):
+        """q, q' and q'' of the joint path at the values of ``s`` (m,), each (m, n): those of the
+        coefficients remembered for ``s`` (:meth:`remembered`), else the joint path's alone
+        (cheaper than :meth:`evaluate_many`)."""
+        s = check_path_parameters(np.atleast_1d(s))
+        with self.lock:
+            known = None if self._memo is None else self._memo.get(s.tobytes())
+            joints = known if known is not None else self.joint_path.evaluate_many(s)
+        return joints.q, joints.dq, joints.ddq
 
     def object_terms(self, s):
         """The object's terms of eq. (6) and eq. (8) alone at ``s`` (m,): a series with ``s``,

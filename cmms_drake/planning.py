@@ -332,11 +332,12 @@ def _bent_stages(result):
     dynamics = result.problem.dynamics
     N = grid.size - 1
     s = result._stage_samples(np.arange(N), np.full(N, 0.5))[1]
-    ends, middles = dynamics.evaluate_many(grid), dynamics.evaluate_many(np.unique(s))
-    middles = middles.take(np.searchsorted(middles.s, s))
+    points, index = np.unique(s, return_inverse=True)
+    _, dq_ends, ddq_ends = dynamics.joint_motion(grid)
+    _, dq_middles, ddq_middles = (values[index] for values in dynamics.joint_motion(points))
     weight = ((s - grid[:-1]) / np.diff(grid))[:, None]
     bent = np.zeros(N, dtype=bool)
-    for at_ends, at_middles in ((ends.dq, middles.dq), (ends.ddq, middles.ddq)):
+    for at_ends, at_middles in ((dq_ends, dq_middles), (ddq_ends, ddq_middles)):
         scale = max(np.abs(at_ends).max(), 1e-12)
         linear = (1.0 - weight) * at_ends[:-1] + weight * at_ends[1:]
         bent |= np.abs(at_middles - linear).max(axis=1) > BEND_TOLERANCE * scale

@@ -4,7 +4,9 @@ A profile gives sdot at each gridpoint and a constant sddot per stage, so s(t)
 is exactly quadratic on each stage and the times follow from
 t_{i+1} - t_i = 2 (s_{i+1} - s_i) / (sdot_i + sdot_{i+1}). The joint, torque
 and wrench trajectories are sampled ``SAMPLES_PER_STAGE`` times a stage from
-the exact joint path and dynamics; they are built on first use.
+the exact joint path and dynamics, and more where the wrenches, linear between
+two samples, would pass the torque limits between them (``SAMPLE_TOLERANCE``);
+they are built on first use.
 """
 
 import functools
@@ -18,6 +20,12 @@ from cmms_drake.errors import CmmsError
 from cmms_drake.kinematic_limits import kinematic_ratios
 
 SAMPLES_PER_STAGE = 10
+#: How far (relative to the limits) the torques of a plan's wrench trajectory, which is linear
+#: between its samples, may pass the larger of the two neighbouring samples' own ratios (and 1)
+#: at the middle between them: where they pass it further, a sample is added there, at most
+#: MAX_SAMPLE_HALVINGS times (near a singularity the dynamics curve within a few milliseconds).
+SAMPLE_TOLERANCE = 1e-4
+MAX_SAMPLE_HALVINGS = 8
 
 
 def stage_times(gridpoints, x):
@@ -156,9 +164,9 @@ class Plan:
         _, s, sdot, u, stage = self._stage_samples(stage, np.tile(fractions, stages.size))
         ratios, joints = np.zeros((s.size, 3)), np.zeros((s.size, 3), dtype=int)
         points, index = np.unique(s, return_inverse=True)  # a stage's end is the next one's start
-        coefficients = self.problem.dynamics.evaluate_many(points)
-        coefficients = coefficients.take(index)
-        ratios[:, 0], joints[:, 0] = self._torque_ratios(coefficients, sdot, u, stage)
+        unique = self.problem.dynamics.evaluate_many(points)
+        coefficients = unique.take(index)
+        ratios[:, 0], joints[:, 0] = self._torque_ratios(unique, index, sdot, u, stage)
         if self.problem.kinematic_limits.bounded:
             limits = self.problem.kinematic_limits
             for kind, excess in enumerate(kinematic_ratios(coefficients.dq, coefficients.ddq, sdot, u, limits), 1):
@@ -166,16 +174,18 @@ class Plan:
                 ratios[:, kind] = excess[np.arange(s.size), joints[:, kind]]
         return s, ratios, joints, stage
 
-    def _torque_ratios(self, coefficients, sdot, u, stage):
-        """max_j |tau_j| / limit_j and its joint at m samples (a CoefficientSeries, sdot, u and
-        stage, each (m,)); LPP: the least over the admissible wrenches, inf where none exist."""
+    def _torque_ratios(self, unique, index, sdot, u, stage):
+        """max_j |tau_j| / limit_j and its joint at m samples (the CoefficientSeries of their
+        points and the point of each sample, (m,); sdot, u and stage, each (m,)); LPP: the least
+        over the admissible wrenches, inf where none exist."""
+        coefficients = unique.take(index)
         if self.load_shares is not None:
             excess = np.abs(self._split_torques(coefficients, sdot, u, stage)) / self.problem.torque_limits
             joints = np.argmax(excess, axis=1)
             return excess[np.arange(sdot.size), joints], joints
-        found = self.problem.lpp_circuits(coefficients)
+        found = self.problem.lpp_circuits(unique)
         if found is not None:
-            ratios, joints = circuits.torque_ratios(*found, sdot ** 2, u)
+            ratios, joints = circuits.torque_ratios(*circuits.take(*found, index), sdot ** 2, u)
             return ratios, np.maximum(joints, 0)
         program = self.problem.torque_ratio_program()
         ratios, joints = np.full(sdot.size, np.inf), np.zeros(sdot.size, dtype=int)
@@ -203,18 +213,55 @@ class Plan:
 
     @functools.cached_property
     def _sample_wrenches(self):
-        """The coefficients at the plan's samples and the wrenches (K, 6) there, None at samples
-        where no wrenches within the force constraints move the object as planned."""
-        times, s, sdot, u, stage = self._samples
+        """The samples the trajectories interpolate (times, s, sdot, sddot and stage, each (M,)),
+        the coefficients there and the wrenches (K, 6) at each, None at samples where no wrenches
+        within the force constraints move the object as planned: :attr:`_samples`, and more
+        where the linear wrenches between two of them pass their torques (SAMPLE_TOLERANCE)."""
+        samples = self._samples
         with self.problem.lock:
-            coefficients = self.problem.dynamics.evaluate_many(s)
-            wrenches = []
-            for c, sd, uu, k in zip(coefficients, sdot, u, stage):
-                try:
-                    wrenches.append(self.wrenches_at(c, sd, uu, k))
-                except NoWrenchesError:
-                    wrenches.append(None)
-        return coefficients, wrenches
+            coefficients = self.problem.dynamics.evaluate_many(samples[1])
+            wrenches = self._wrenches_at_samples(coefficients, samples)
+            for _ in range(MAX_SAMPLE_HALVINGS):
+                after, added, added_coefficients = self._halvings(samples, coefficients, wrenches)
+                if not after.size:
+                    break
+                order = np.argsort(np.concatenate([np.arange(samples[0].size), after + 0.5]), kind="stable")
+                wrenches = [(wrenches + self._wrenches_at_samples(added_coefficients, added))[k] for k in order]
+                samples = tuple(np.concatenate(parts)[order] for parts in zip(samples, added))
+                coefficients = coefficients.merged(added_coefficients, order)
+        return samples, coefficients, wrenches
+
+    def _wrenches_at_samples(self, coefficients, samples):
+        """The wrenches (K, 6) at each sample (None where there are none), a list."""
+        wrenches = []
+        for c, sdot, u, stage in zip(coefficients, *samples[2:]):
+            try:
+                wrenches.append(self.wrenches_at(c, sdot, u, stage))
+            except NoWrenchesError:
+                wrenches.append(None)
+        return wrenches
+
+    def _halvings(self, samples, coefficients, wrenches):
+        """Where the wrench trajectory needs a sample between two: the first sample's index (k,),
+        the samples at the middles in time (times, s, sdot, sddot, stage, each (k,)) and their
+        coefficients."""
+        times, _, sdot, u, stage = samples
+        pairs = np.flatnonzero((stage[1:] == stage[:-1]) & (np.diff(times) > 1e-12))
+        pairs = pairs[[wrenches[k] is not None and wrenches[k + 1] is not None for k in pairs]]
+        if not pairs.size:
+            return pairs, None, None
+        middle = 0.5 * (times[pairs] + times[pairs + 1]) - self.times[stage[pairs]]
+        added = self._stage_samples(stage[pairs], middle / np.diff(self.times)[stage[pairs]])
+        added_coefficients = self.problem.dynamics.evaluate_many(added[1])
+        F = np.array([wrenches[k] for k in pairs]).reshape(pairs.size, -1, 6)
+        F_next = np.array([wrenches[k + 1] for k in pairs]).reshape(F.shape)
+        limits = self.problem.torque_limits
+        ratio = lambda c, sd, uu, W: (np.abs(c.arm_torques(sd, uu, W)) / limits).max(axis=1, initial=0.0)
+        ends = np.maximum(ratio(coefficients.take(pairs), sdot[pairs], u[pairs], F),
+                          ratio(coefficients.take(pairs + 1), sdot[pairs + 1], u[pairs], F_next))
+        over = ratio(added_coefficients, added[2], added[3], 0.5 * (F + F_next)) > \
+            np.maximum(ends, 1.0) + SAMPLE_TOLERANCE
+        return pairs[over], tuple(part[over] for part in added), added_coefficients.take(np.flatnonzero(over))
 
     def unreadable_stages(self):
         """The stages (N,) at whose samples no wrenches within the force constraints move the
@@ -224,19 +271,19 @@ class Plan:
             exist = self.problem.wrenches_exist(s, sdot ** 2, u)
         if exist is not None:
             return np.unique(stage[~exist])
-        _, wrenches = self._sample_wrenches
-        return np.unique(stage[[k for k, F in enumerate(wrenches) if F is None]])
+        samples, _, wrenches = self._sample_wrenches
+        return np.unique(samples[4][[k for k, F in enumerate(wrenches) if F is None]])
 
     def _sample_dynamics(self):
-        times, s, sdot, u, stage = self._samples
-        coefficients, wrenches = self._sample_wrenches
+        (times, s, sdot, u, stage), coefficients, wrenches = self._sample_wrenches
         missing = [k for k, F in enumerate(wrenches) if F is None]
         if missing:
             raise NoWrenchesError(f"no wrenches within the force limits move the object as planned "
                                   f"at s = {s[missing[0]]:.6g}")
         wrenches = np.array(wrenches)
         torques = coefficients.arm_torques(sdot, u, wrenches)
-        return times, coefficients.q, coefficients.dq * sdot[:, None], torques, wrenches.reshape(len(times), -1)
+        return (times, coefficients.q, coefficients.dq * sdot[:, None], torques, wrenches.reshape(len(times), -1),
+                stage)
 
     def wrenches_at(self, coefficients, sdot, sddot, stage):
         """End-effector wrenches (K, 6) of the plan at a sample of ``stage``.
@@ -272,12 +319,12 @@ class Plan:
     def torque_samples(self):
         """The plan's own torque samples, which its torque trajectory interpolates: times (M,),
         torques (M, n) and the stage of each (M,); every stage's samples include both its ends."""
-        times, _, _, torques, _ = self._sampled_dynamics
-        return times, torques, self._samples[4]
+        times, _, _, torques, _, stage = self._sampled_dynamics
+        return times, torques, stage
 
     @functools.cached_property
     def positions(self):
-        times, q, v, _, _ = self._sampled_dynamics
+        times, q, v, _, _, _ = self._sampled_dynamics
         return _hermite(times, q, v)
 
     @functools.cached_property
@@ -286,13 +333,13 @@ class Plan:
 
     @functools.cached_property
     def torques(self):
-        times, _, _, torques, _ = self._sampled_dynamics
-        return _piecewise_linear(times, torques, self._samples[4])
+        times, _, _, torques, _, stage = self._sampled_dynamics
+        return _piecewise_linear(times, torques, stage)
 
     @functools.cached_property
     def wrenches(self):
-        times, _, _, _, wrenches = self._sampled_dynamics
-        return _piecewise_linear(times, wrenches, self._samples[4])
+        times, _, _, _, wrenches, stage = self._sampled_dynamics
+        return _piecewise_linear(times, wrenches, stage)
 
     def alpha_at(self, t):
         """Load share of arm 1 at time ``t`` (s), None for LPP."""

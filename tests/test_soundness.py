@@ -11,6 +11,7 @@ import cmms_drake
 from cmms_drake import CmmsError, UnreachableError
 from cmms_drake.planning import plan
 from cmms_drake.verification import check_plan
+from paths import Line
 
 #: A path on the far side of arm 1's base, where its wrist's atan2 angle passes +-pi.
 BRANCH_CUT = dict(path_start=(-0.2, 0.3), path_end=(-0.2, -0.3))
@@ -218,3 +219,14 @@ def test_where_old_plans_lpp_does_not_call_the_path_infeasible():
         assert "lost precision" in str(error)
     else:
         assert lpp.traversal_time <= old.traversal_time * (1 + 1e-6)
+
+
+def test_wrench_samples_are_added_where_the_dynamics_curve_between_them():
+    """Ending near full stretch, the arms' terms curve within milliseconds: wrenches linear
+    between the plan's own samples passed the torque limits by 1.8 % there (check_plan), so the
+    plan adds samples there until they stay within them."""
+    system = cmms_drake.paper_scenario("5.1")
+    result = plan(system, "lpp", "reachability", 10, path=Line([0.35, 1.0], [1.5810252965930788, 1.4327836997153471]))
+    (times, *_), _, _ = result._sample_wrenches
+    assert result._samples[0].size < times.size < 2 * result._samples[0].size
+    assert check_plan(result, 10).torque_ratio <= 1.0 + 1e-3  # (1.0176 without the added samples)
