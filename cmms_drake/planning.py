@@ -16,7 +16,7 @@ from cmms_drake.dynamics import check_speed
 from cmms_drake.errors import (CmmsError, DiscretizationError, InfeasibleError, SwitchingError, check_count,
                                plain)
 from cmms_drake.reachability import reachability
-from cmms_drake.stages import MAX_X, LppStage, SimplexStage, SplitStage, polygon_stages
+from cmms_drake.stages import MAX_X, LppStage, SimplexStage, SplitStages, polygon_stages
 from cmms_drake.switching import switching_integration
 from cmms_drake.trajectories import Plan
 
@@ -75,9 +75,7 @@ def build_stages(problem, method, gridpoints, discretization="interpolation", al
     if interpolation:  # stage i < N also holds gridpoint i + 1's rows, sheared
         staged = old.stacked(old.StageRows(*(part[:-1] for part in rows)),
                              old.sheared(old.StageRows(*(part[1:] for part in rows)), deltas[:-1, None]))
-    point = lambda at, i: old.StageRows(*(part[i] for part in at))
-    return [SplitStage(point(staged, i), deltas[i], alpha_range) for i in range(N)] + \
-        [SplitStage(point(rows, N), deltas[N], alpha_range)]
+    return SplitStages(old.StageRows(*(part[:N] for part in staged)), rows, deltas, alpha_range)
 
 
 def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, **options):

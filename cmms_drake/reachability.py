@@ -77,8 +77,7 @@ def reachability(stages, gridpoints, x_start=0.0, x_end=0.0):
             f"controllable set [{K[0, 0]:.6g}, {K[0, 1]:.6g}]: the end cannot be reached from it",
             float(gridpoints[0]), float(np.sqrt(max(x_start, 0.0))))
     if hasattr(stages, "forward_pass"):
-        x, u, failed = stages.forward_pass(K, x_start)
-        alpha = None
+        x, u, alpha, failed = stages.forward_pass(K, x_start)
     else:
         x, u, alpha, failed = _forward_pass(stages, gridpoints, K, x_start)
     if failed >= 0:

@@ -11,8 +11,8 @@ below):
 * ``max_x()``: the maximum-velocity curve (MVC) at s_i, as sdot^2.
 
 A sequence of stages may also answer TOPP-RA's two passes over all its stages at once
-(``backward_pass``, ``forward_pass``: :class:`PolygonStages`, compiled); the integrator uses
-them where they exist.
+(``backward_pass``, ``forward_pass``: :class:`PolygonStages` and :class:`SplitStages`, compiled);
+the integrator uses them where they exist.
 
 :class:`LppStage` answers with the linear program of Sec. 3.3 (torques and
 wrenches stay decision variables); :class:`PolygonStage` gives the same answers from the
@@ -31,7 +31,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 from pydrake.solvers import SolutionResult
 
-from cmms_drake import old, old_kernels, polygons, simplex
+from cmms_drake import old, old_kernels, polygons, simplex, split_passes
 
 #: sdot^2 above this (1/s^2) is treated as unbounded by the MVC search.
 MAX_X = 1e8
@@ -190,6 +190,56 @@ class SplitStage:
             if abs(outside - inside) <= 1e-12 * max(1.0, abs(inside)):
                 break
         return inside
+
+
+class SplitStages(Sequence):
+    """The :class:`SplitStage` of each gridpoint, held as arrays: a stage object is made when it
+    is asked for, and TOPP-RA's passes run over all stages in compiled code
+    (:mod:`cmms_drake.split_passes`: the stages' own questions, compiled).
+
+    Args:
+        staged: the rows of stages 0 .. N - 1, a :class:`~cmms_drake.old.StageRows` of (N, n) arrays.
+        last: the rows of the last gridpoint, a StageRows of (N + 1, n') arrays (row N is used).
+        deltas: s_{i+1} - s_i, shape (N + 1,) (0 last).
+        alpha_range: (low, high) of the load share of arm 1.
+    """
+
+    #: sdot^2 the MVC search tries for a first admissible speed (:meth:`SplitStage._some_feasible_x`).
+    LADDER = np.geomspace(1e-4, MAX_X, 97)
+
+    def __init__(self, staged, last, deltas, alpha_range):
+        self.deltas, self.alpha_range = np.asarray(deltas, dtype=float), tuple(float(a) for a in alpha_range)
+        N = self.deltas.size - 1
+        self._rows = [old.StageRows(*(part[i] for part in staged)) for i in range(N)] + \
+            [old.StageRows(*(part[N] for part in last))]
+        width = max(staged.a0.shape[1], last.a0.shape[1])
+        free = np.array([0.0] * 6 + [-np.inf, np.inf])[:, None]  # a row every kernel passes over
+        self.rows = np.tile(free, (N + 1, 1, width))
+        self.rows[:N, :, :staged.a0.shape[1]] = np.stack(staged, axis=1)
+        self.rows[N, :, :last.a0.shape[1]] = np.stack([part[N] for part in last])
+        self._stages = [None] * (N + 1)
+
+    def __len__(self):
+        return len(self._stages)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        i = range(len(self))[i]
+        if self._stages[i] is None:
+            self._stages[i] = SplitStage(self._rows[i], self.deltas[i], self.alpha_range)
+        return self._stages[i]
+
+    def backward_pass(self, x_end):
+        """K (N + 1, 2) and the stage where the pass ends (-1: none), as
+        :func:`~cmms_drake.reachability.controllable_sets` over the stages' ``x_range``."""
+        return split_passes.backward_pass(self.rows, self.deltas, float(x_end), *self.alpha_range, MAX_X,
+                                          _BISECTIONS, self.LADDER)
+
+    def forward_pass(self, K, x_start):
+        """sdot^2 (N + 1,), sddot (N,), the split of each stage (N,) and the stage where K was
+        lost (-1: none), as :func:`~cmms_drake.reachability.reachability` over the stages' ``u_bounds``."""
+        return split_passes.forward_pass(self.rows, self.deltas, K, float(x_start), *self.alpha_range)
 
 
 class SimplexStage(SplitStage):
@@ -367,9 +417,10 @@ class PolygonStages(Sequence):
         return polygons.backward_pass(self.lines, self.vertices, self.counts, self.deltas, float(x_end), MAX_X)
 
     def forward_pass(self, K, x_start):
-        """sdot^2 (N + 1,), sddot (N,) and the stage where K was lost (-1: none), as
-        :func:`~cmms_drake.reachability.reachability` over the stages' ``u_bounds``."""
-        return polygons.forward_pass(self.lines, self.vertices, self.counts, self.deltas, K, float(x_start))
+        """sdot^2 (N + 1,), sddot (N,), None (LPP has no split) and the stage where K was lost
+        (-1: none), as :func:`~cmms_drake.reachability.reachability` over the stages' ``u_bounds``."""
+        x, u, failed = polygons.forward_pass(self.lines, self.vertices, self.counts, self.deltas, K, float(x_start))
+        return x, u, None, failed
 
 
 def polygon_stages(planes, deltas, interpolation, explain):

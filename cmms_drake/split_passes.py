@@ -1,0 +1,172 @@
+"""TOPP-RA's two passes over the stages of a load split (OLD, or a fixed split), compiled.
+
+Each function here is the compiled twin of one question of
+:class:`~cmms_drake.stages.SplitStage` (its ``u_bounds``, ``x_range``, ``max_x``, ``split_at``),
+written in the same order of floating-point operations over the same kernels
+(:mod:`cmms_drake.old_kernels`), so that :func:`backward_pass` and :func:`forward_pass` give
+bit for bit what :func:`cmms_drake.reachability.reachability` gives over the stages one at a
+time, without a Python call per question (about 430 of them a plan).
+
+A stage is its rows (8, n): a0, a1, p0, p1, q0, q1, lower, upper of
+:class:`~cmms_drake.old.StageRows`, stages of fewer rows padded with free rows (all
+coefficients 0, limits -inf and inf), which every kernel passes over.
+"""
+
+import numpy as np
+from numba import njit
+
+from cmms_drake import old_kernels
+
+
+@njit(cache=True, error_model="numpy")
+def _u_bounds(rows, delta, x, low_next, high_next, alpha_low, alpha_high):
+    """SplitStage.u_bounds at sdot^2 = x reaching [low_next, high_next] (-inf, inf: any):
+    (found, u_min, u_max, alpha_min, alpha_max)."""
+    low, high = -np.inf, np.inf
+    if delta != 0.0:
+        low, high = (low_next - x) / (2.0 * delta), (high_next - x) / (2.0 * delta)
+    return old_kernels.extremes_at_speed(rows, x, low, high, alpha_low, alpha_high)
+
+
+@njit(cache=True, error_model="numpy")
+def _feasible(rows, delta, x, low_next, high_next, alpha_low, alpha_high):
+    """SplitStage.feasible."""
+    return x >= 0.0 and _u_bounds(rows, delta, x, low_next, high_next, alpha_low, alpha_high)[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _boundary(rows, delta, inside, outside, low_next, high_next, alpha_low, alpha_high, bisections):
+    """SplitStage._boundary: bisection between a feasible and an infeasible sdot^2."""
+    if _feasible(rows, delta, outside, low_next, high_next, alpha_low, alpha_high):
+        return outside
+    for _ in range(bisections):
+        middle = 0.5 * (inside + outside)
+        if _feasible(rows, delta, middle, low_next, high_next, alpha_low, alpha_high):
+            inside = middle
+        else:
+            outside = middle
+        if abs(outside - inside) <= 1e-12 * max(1.0, abs(inside)):
+            break
+    return inside
+
+
+@njit(cache=True, error_model="numpy")
+def _x_cap(rows):
+    """SplitStage._x_cap: the least bound of the rows on sdot^2 alone, inf if none."""
+    cap = np.inf
+    a0, a1, p0, p1, q0, q1, _, upper = rows
+    for r in range(a0.size):
+        if a0[r] == 0 and a1[r] == 0 and p1[r] == 0 and q1[r] == 0 and p0[r] > 0:
+            cap = min(cap, (upper[r] - q0[r]) / p0[r])
+    return cap
+
+
+@njit(cache=True, error_model="numpy")
+def _upper_bracket(rows, delta, x, alpha_low, alpha_high, x_max):
+    """SplitStage._upper_bracket: an infeasible sdot^2 above a feasible x."""
+    cap = _x_cap(rows)
+    if x < cap < np.inf:
+        return cap
+    high = max(1.0, 4.0 * x)
+    while _feasible(rows, delta, high, -np.inf, np.inf, alpha_low, alpha_high) and high < x_max:
+        high *= 4.0
+    return high
+
+
+@njit(cache=True, error_model="numpy")
+def _max_x(rows, delta, alpha_low, alpha_high, x_max, bisections, ladder):
+    """SplitStage.max_x: (found, the largest admissible sdot^2); ``ladder`` the speeds tried
+    for a first feasible one (np.geomspace(1e-4, MAX_X, 97))."""
+    if _feasible(rows, delta, 0.0, -np.inf, np.inf, alpha_low, alpha_high):
+        start = 0.0
+    else:
+        start = -1.0
+        for x in ladder:
+            if _feasible(rows, delta, x, -np.inf, np.inf, alpha_low, alpha_high):
+                start = x
+                break
+        if start < 0.0:
+            return False, 0.0
+    outside = _upper_bracket(rows, delta, start, alpha_low, alpha_high, x_max)
+    return True, _boundary(rows, delta, start, outside, -np.inf, np.inf, alpha_low, alpha_high, bisections)
+
+
+@njit(cache=True, error_model="numpy")
+def _x_range(rows, delta, low_next, high_next, alpha_low, alpha_high, x_max, bisections, ladder):
+    """SplitStage.x_range: (found, least, largest sdot^2 from which [low_next, high_next] is
+    reachable)."""
+    found_face, low, high = False, np.inf, -np.inf
+    faces = (min(low_next, high_next), max(low_next, high_next))
+    for j in range(2):
+        if j == 1 and faces[1] == faces[0]:
+            break
+        result = old_kernels.extremes_on_line(rows, delta, faces[j], 0.0, np.inf, alpha_low, alpha_high)
+        if result[0]:
+            found_face = True
+            low, high = min(low, result[1]), max(high, result[2])
+    if not found_face:
+        found, top = _max_x(rows, delta, alpha_low, alpha_high, x_max, bisections, ladder)
+        if not found or not _feasible(rows, delta, top, low_next, high_next, alpha_low, alpha_high):
+            return False, 0.0, 0.0
+        low = high = top
+    if _feasible(rows, delta, high + 1e-9 * max(1.0, high), low_next, high_next, alpha_low, alpha_high):
+        outside = _upper_bracket(rows, delta, high, alpha_low, alpha_high, x_max)
+        high = _boundary(rows, delta, high, outside, low_next, high_next, alpha_low, alpha_high, bisections)
+    if low > 0.0 and _feasible(rows, delta, max(0.0, low - 1e-9 * max(1.0, low)), low_next, high_next,
+                               alpha_low, alpha_high):
+        if _feasible(rows, delta, 0.0, low_next, high_next, alpha_low, alpha_high):
+            low = 0.0
+        else:
+            low = _boundary(rows, delta, low, 0.0, low_next, high_next, alpha_low, alpha_high, bisections)
+    return True, low, high
+
+
+@njit(cache=True, error_model="numpy")
+def _split_at(rows, delta, x, u, alpha_low, alpha_high):
+    """SplitStage.split_at: the admissible alpha for sddot u at sdot^2 x nearest the one OLD
+    picks at its bound on u's side (NaN where none is admissible at x)."""
+    found, u_min, u_max, alpha_min, alpha_max = _u_bounds(rows, delta, x, -np.inf, np.inf, alpha_low, alpha_high)
+    if not found:
+        return np.nan
+    side = alpha_max if u >= 0.5 * (u_min + u_max) else alpha_min
+    found, low, high = old_kernels.alphas_at_speed(rows, x, u, alpha_low, alpha_high)
+    return min(max(side, low), high) if found else side
+
+
+@njit(cache=True, error_model="numpy")
+def backward_pass(rows, deltas, x_end, alpha_low, alpha_high, x_max, bisections, ladder):
+    """The controllable sets K (N + 1, 2) of sdot^2 over the stages ``rows`` (N + 1, 8, n) and
+    the stage where they end (-1: none; N: x_end is not admissible at the last gridpoint)."""
+    N = rows.shape[0] - 1
+    K = np.full((N + 1, 2), x_end)
+    if not _u_bounds(rows[N], deltas[N], x_end, -np.inf, np.inf, alpha_low, alpha_high)[0]:
+        return K, N
+    for i in range(N - 1, -1, -1):
+        found, low, high = _x_range(rows[i], deltas[i], K[i + 1, 0], K[i + 1, 1], alpha_low, alpha_high, x_max,
+                                    bisections, ladder)
+        if not found:
+            return K, i
+        K[i, 0], K[i, 1] = low, high
+    return K, -1
+
+
+@njit(cache=True, error_model="numpy")
+def forward_pass(rows, deltas, K, x_start, alpha_low, alpha_high):
+    """sdot^2 (N + 1,), sddot (N,), the split of each stage (N,; NaN where none was found) and
+    the stage where K was lost (-1: none), over the stages ``rows`` (N + 1, 8, n)."""
+    N = rows.shape[0] - 1
+    x, u, alpha = np.zeros(N + 1), np.zeros(N), np.full(N, np.nan)
+    x[0] = min(max(x_start, K[0, 0]), K[0, 1])
+    for i in range(N):
+        delta = deltas[i]
+        found, _, u_max, _, alpha_max = _u_bounds(rows[i], delta, x[i], K[i + 1, 0], K[i + 1, 1],
+                                                  alpha_low, alpha_high)
+        if not found:
+            return x, u, alpha, i
+        x[i + 1] = min(max(x[i] + 2.0 * delta * u_max, K[i + 1, 0]), K[i + 1, 1])
+        u[i] = (x[i + 1] - x[i]) / (2.0 * delta)
+        # as reachability's: where K_{i+1}, not a limit, caps sddot, the split nearest the limit's
+        cap = (K[i + 1, 1] - x[i]) / (2.0 * delta)
+        clipped = abs(u[i] - u_max) > 1e-9 * max(1.0, abs(u_max)) or abs(u_max - cap) <= 1e-9 * max(1.0, abs(cap))
+        alpha[i] = _split_at(rows[i], delta, x[i], u[i], alpha_low, alpha_high) if clipped else alpha_max
+    return x, u, alpha, -1

@@ -1,0 +1,62 @@
+"""The compiled passes over split stages (cmms_drake.split_passes) against the passes over each
+SplitStage, bit for bit."""
+
+import numpy as np
+import pytest
+
+from cmms_drake import CmmsProblem, paper_scenario
+from cmms_drake.errors import InfeasibleError
+from cmms_drake.planning import build_stages
+from cmms_drake.reachability import reachability
+from cmms_drake.stages import SplitStage, SplitStages
+
+SYSTEMS = {
+    "5.1": {},
+    "5.3": dict(case="5.3"),
+    "5.1 joint limits": dict(velocity_limits=np.full((2, 3), 2.5), acceleration_limits=np.full((2, 3), 40.0)),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(SYSTEMS))
+def problem(request):
+    overrides = dict(SYSTEMS[request.param])
+    return CmmsProblem(paper_scenario(overrides.pop("case", "5.1"), **overrides))
+
+
+def _outcome(stages, grid, x_start, x_end):
+    try:
+        return reachability(stages, grid, x_start, x_end)
+    except InfeasibleError as error:
+        return str(error)
+
+
+@pytest.mark.parametrize("method, alpha", [("old", None), ("fixed", 0.3)])
+@pytest.mark.parametrize("discretization", ["interpolation", "collocation"])
+def test_compiled_passes_equal_the_passes_over_each_stage(problem, method, alpha, discretization):
+    grid = np.linspace(0.0, 1.0, 41)
+    stages = build_stages(problem, method, grid, discretization, alpha)
+    assert isinstance(stages, SplitStages) and all(isinstance(stage, SplitStage) for stage in stages)
+    planned = 0
+    for x_start, x_end in ((0.0, 0.0), (0.5, 0.0), (0.2, 0.3), (0.0, 1e6)):
+        fast, slow = _outcome(stages, grid, x_start, x_end), _outcome(list(stages), grid, x_start, x_end)
+        if isinstance(slow, str):
+            assert fast == slow
+            continue
+        for field in ("x", "u", "controllable"):
+            np.testing.assert_array_equal(getattr(fast, field), getattr(slow, field))
+        np.testing.assert_array_equal(fast.alpha, slow.alpha)
+        planned += 1
+    assert planned >= 2
+
+
+def test_stages_of_fewer_rows_are_padded_with_rows_that_hold_everywhere(problem):
+    """The last gridpoint has half the rows of an interpolation stage: its padded rows change
+    none of its answers."""
+    grid = np.linspace(0.0, 1.0, 11)
+    stages = build_stages(problem, "old", grid, "interpolation")
+    last = stages[len(stages) - 1]
+    assert len(last.rows.a0) < stages.rows.shape[2]
+    padded = SplitStage(type(last.rows)(*stages.rows[-1]), 0.0, last.alpha_range)
+    for x in np.linspace(0.0, 1.2 * last.max_x(), 7):
+        assert padded.u_bounds(x) == last.u_bounds(x)
+    assert padded.max_x() == last.max_x()
