@@ -48,9 +48,7 @@ def test_plans_hold_limits_or_fail_cleanly(name, alpha, integrator, scale, mass,
         change = stage[1:] != stage[:-1]
         ends = np.r_[True, change] | np.r_[change, True]  # each stage's first and last sample
         assert samples[ends].max() <= 1 + 1e-6
-    # Between the checked samples the torques may pass the tolerance a little (a stage's
-    # torques bulge between its samples): allow half as much again.
-    assert check.torque_ratio <= 1 + 1.5 * TOLERANCE
+    assert check.torque_ratio <= 1 + TOLERANCE  # between the samples plan() checked, too
     assert check.wrench_error < 1e-8
 
 
