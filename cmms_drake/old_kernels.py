@@ -266,6 +266,13 @@ def _with_bounds(a0, a1, b0, b1, lower, upper, low, high):
 
 
 @njit(cache=True, error_model="numpy")
+def _fields(rows):
+    """The eight fields of a stage's rows (8, n), as contiguous arrays (unpacking the array itself
+    gives arrays of any layout, for which every kernel would be compiled a second time)."""
+    return rows[0], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6], rows[7]
+
+
+@njit(cache=True, error_model="numpy")
 def extremes_at_speed(rows, x, low, high, alpha_low, alpha_high):
     """:func:`optimal_load_distribution` of a stage's rows at sdot^2 = x (old.at_speed), with
     low <= sddot <= high (old.bounded): the planners' question.
@@ -274,7 +281,7 @@ def extremes_at_speed(rows, x, low, high, alpha_low, alpha_high):
         rows: the fields of a :class:`~cmms_drake.old.StageRows` (a0, a1, p0, p1, q0, q1, lower,
             upper) stacked, shape (8, n).
     """
-    a0, a1, p0, p1, q0, q1, lower, upper = rows
+    a0, a1, p0, p1, q0, q1, lower, upper = _fields(rows)
     b0, b1 = p0 * x + q0, p1 * x + q1
     return optimal_load_distribution(*_with_bounds(a0, a1, b0, b1, lower, upper, low, high), alpha_low, alpha_high)
 
@@ -283,7 +290,7 @@ def extremes_at_speed(rows, x, low, high, alpha_low, alpha_high):
 def extremes_on_line(rows, delta, k, low, high, alpha_low, alpha_high):
     """:func:`optimal_load_distribution` of a stage's rows (8, n) in sdot^2 on the line
     x + 2 delta u = k (old.on_line; delta > 0), with low <= sdot^2 <= high."""
-    a0, a1, p0, p1, q0, q1, lower, upper = rows
+    a0, a1, p0, p1, q0, q1, lower, upper = _fields(rows)
     h = 0.5 / delta
     return optimal_load_distribution(*_with_bounds(p0 - h * a0, p1 - h * a1, q0 + h * k * a0, q1 + h * k * a1,
                                                    lower, upper, low, high), alpha_low, alpha_high)
@@ -292,5 +299,5 @@ def extremes_on_line(rows, delta, k, low, high, alpha_low, alpha_high):
 @njit(cache=True, error_model="numpy")
 def alphas_at_speed(rows, x, u, alpha_low, alpha_high):
     """:func:`alpha_interval` of a stage's rows (8, n) at sdot^2 = x for sddot = u."""
-    a0, a1, p0, p1, q0, q1, lower, upper = rows
+    a0, a1, p0, p1, q0, q1, lower, upper = _fields(rows)
     return alpha_interval(a0, a1, p0 * x + q0, p1 * x + q1, lower, upper, u, alpha_low, alpha_high)

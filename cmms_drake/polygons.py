@@ -85,17 +85,17 @@ def _box(lines, verts, x_max):
     verts[1, 0], verts[1, 1] = U_BOX, 0.0
     verts[2, 0], verts[2, 1] = U_BOX, x_max
     verts[3, 0], verts[3, 1] = -U_BOX, x_max
-    return 4
+    return np.int64(4)  # (typed int64, not the literal 4: one compilation of the cuts serves all callers)
 
 
 @njit(cache=True, error_model="numpy")
-def _cut_all(lines, verts, count, planes, shear, scratch_lines, scratch_verts):
-    """Cut the polygon in place by every row a u + b x <= c of ``planes`` (H, 3), taken at
-    (u, x + shear u); returns the count. A row that holds on the polygon's bounding box holds
-    on the polygon: it is passed over without looking at the vertices."""
+def _cut_all(lines, verts, count, planes, rows, shear, scratch_lines, scratch_verts):
+    """Cut the polygon in place by the first ``rows`` rows a u + b x <= c of ``planes`` (H, 3),
+    taken at (u, x + shear u); returns the count. A row that holds on the polygon's bounding box
+    holds on the polygon: it is passed over without looking at the vertices."""
     distance = np.empty(lines.shape[0])
     box = _bounding_box(verts, count)
-    for j in range(planes.shape[0]):
+    for j in range(rows):
         a, b, c = planes[j, 0] + shear * planes[j, 1], planes[j, 1], planes[j, 2]
         if a * (box[1] if a > 0.0 else box[0]) + b * (box[3] if b > 0.0 else box[2]) < c:
             continue
@@ -134,7 +134,7 @@ def polygons(planes, x_max):
     scratch_lines, scratch_verts = np.empty((capacity, 3)), np.empty((capacity, 2))
     for i in range(m):
         count = _box(lines[i], verts[i], x_max)
-        counts[i] = _cut_all(lines[i], verts[i], count, planes[i], 0.0, scratch_lines, scratch_verts)
+        counts[i] = _cut_all(lines[i], verts[i], count, planes[i], H, 0.0, scratch_lines, scratch_verts)
     return lines, verts, counts
 
 
@@ -151,7 +151,7 @@ def stage_polygons(lines, verts, counts, deltas):
         count = counts[i]
         out_lines[i, :count], out_verts[i, :count] = lines[i, :count], verts[i, :count]
         if i < m - 1 and count > 0:
-            count = _cut_all(out_lines[i], out_verts[i], count, lines[i + 1, :counts[i + 1]],
+            count = _cut_all(out_lines[i], out_verts[i], count, lines[i + 1], counts[i + 1],
                              2.0 * deltas[i], scratch_lines, scratch_verts) if counts[i + 1] > 0 else 0
         out_counts[i] = count
     return out_lines, out_verts, out_counts
@@ -169,7 +169,7 @@ def x_extent(lines, verts, count, delta, low, high):
         band[0, 0], band[0, 1], band[0, 2] = 2.0 * delta, 1.0, high
     if np.isfinite(low):
         band[1, 0], band[1, 1], band[1, 2] = -2.0 * delta, -1.0, -low
-    count = _cut_all(work_lines, work_verts, count, band, 0.0, np.empty((capacity, 3)), np.empty((capacity, 2)))
+    count = _cut_all(work_lines, work_verts, count, band, band.shape[0], 0.0, np.empty((capacity, 3)), np.empty((capacity, 2)))
     if count == 0:
         return False, 0.0, 0.0
     return True, work_verts[:count, 1].min(), work_verts[:count, 1].max()

@@ -54,7 +54,7 @@ def _boundary(rows, delta, inside, outside, low_next, high_next, alpha_low, alph
 def _x_cap(rows):
     """SplitStage._x_cap: the least bound of the rows on sdot^2 alone, inf if none."""
     cap = np.inf
-    a0, a1, p0, p1, q0, q1, _, upper = rows
+    a0, a1, p0, p1, q0, q1, _, upper = old_kernels._fields(rows)
     for r in range(a0.size):
         if a0[r] == 0 and a1[r] == 0 and p1[r] == 0 and q1[r] == 0 and p0[r] > 0:
             cap = min(cap, (upper[r] - q0[r]) / p0[r])
