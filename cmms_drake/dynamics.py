@@ -231,7 +231,7 @@ class PathDynamics:
         self.context = self.plant.CreateDefaultContext()
         #: Serializes the use of ``context`` (and of a CmmsProblem's programs) across threads.
         self.lock = threading.RLock()
-        self._memo = None
+        self._memo, self._ahead = None, None
         self.slices = self.model.joint_slices()
         self.joint_path = SystemJointPath([self._arm_path(k) for k in range(self.system.num_arms)])
         self.joint_path.check_reachable()
@@ -276,10 +276,30 @@ class PathDynamics:
         with self.lock:
             if self._memo is None:
                 return self._evaluate_many(s)
-            key = s.tobytes()
-            if key not in self._memo:
-                self._memo[key] = self._evaluate_many(s)
-            return self._memo[key]
+            known = self._known(s)
+            if known is None:
+                known = self._memo[s.tobytes()] = self._evaluate_many(s)
+            return known
+
+    def evaluate_ahead(self, s):
+        """Evaluate the coefficients at the values of ``s`` (m,) in one call, for the later
+        :meth:`evaluate_many` of any of them within :meth:`remembered` (one call costs much less
+        than two of half the points: most of it is per call)."""
+        s = np.unique(check_path_parameters(np.atleast_1d(s)))
+        with self.lock:
+            if self._memo is not None and self._known(s) is None:
+                self._ahead.append(self._evaluate_many(s))
+
+    def _known(self, s):
+        """The remembered series at ``s``: evaluated for ``s`` itself, or ahead for all its
+        points; None if neither."""
+        known = self._memo.get(s.tobytes())
+        for ahead in self._ahead if known is None else ():
+            index = np.minimum(np.searchsorted(ahead.s, s), ahead.s.size - 1)
+            if np.array_equal(ahead.s[index], s):
+                known = self._memo[s.tobytes()] = ahead.take(index)
+                break
+        return known
 
     def joint_motion(self, s):
         """q, q' and q'' of the joint path at the values of ``s`` (m,), each (m, n): those of the
@@ -287,7 +307,7 @@ class PathDynamics:
         (cheaper than :meth:`evaluate_many`)."""
         s = check_path_parameters(np.atleast_1d(s))
         with self.lock:
-            known = None if self._memo is None else self._memo.get(s.tobytes())
+            known = None if self._memo is None else self._known(s)
             joints = known if known is not None else self.joint_path.evaluate_many(s)
         return joints.q, joints.dq, joints.ddq
 
@@ -305,13 +325,16 @@ class PathDynamics:
     @contextlib.contextmanager
     def remembered(self):
         """Hold the lock, and within the block answer a repeated ``s`` of :meth:`evaluate_many`
-        from memory (one plan's evaluations: its stages, its checks); forgotten after."""
+        (or one evaluated ahead, :meth:`evaluate_ahead`) from memory (one plan's evaluations:
+        its stages, its checks); forgotten after."""
         with self.lock:
-            outer, self._memo = self._memo, {} if self._memo is None else self._memo
+            outer = self._memo, self._ahead
+            if self._memo is None:
+                self._memo, self._ahead = {}, []
             try:
                 yield self
             finally:
-                self._memo = outer
+                self._memo, self._ahead = outer
 
     def _evaluate_many(self, s):
         points = self.pose_path.evaluate_many(s)

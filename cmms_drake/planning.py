@@ -22,10 +22,11 @@ from cmms_drake.trajectories import Plan
 
 INTEGRATORS = ("reachability", "switching")
 DISCRETIZATIONS = ("collocation", "interpolation")
-#: Where in each stage (fractions of its duration) plan() checks the torques: interpolation
-#: holds the limits at both ends of a stage, so its middle bulges most; collocation holds them
-#: at its start, so its end drifts most; the switching integrator's Heun steps average the
-#: bounds of both ends, so neither end is held exactly.
+#: Where in each stage (fractions of its length in s) plan() checks the torques: interpolation
+#: holds the limits at both ends of a stage, so its middle bulges most (within a stage sdot^2 is
+#: linear in s, so the torques are a function of s alone); collocation holds them at its start,
+#: so its end drifts most; the switching integrator's Heun steps average the bounds of both
+#: ends, so neither end is held exactly.
 _CHECKED = {("reachability", "interpolation"): (0.5,), ("reachability", "collocation"): (1.0,),
             ("switching", "collocation"): (0.0, 1.0)}
 
@@ -176,6 +177,8 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
           max_refinements):
     """plan()'s loop: plan, check between gridpoints, halve the stages past the tolerance."""
     for refinement in range(max_refinements + 1):
+        if tolerance is not None:  # the stages' gridpoints and the checked samples, in one evaluation
+            problem.dynamics.evaluate_ahead(np.concatenate([gridpoints, _checked_points(gridpoints)]))
         try:
             profile, switching_points, steps = _profile(
                 problem, method, integrator, gridpoints, discretization, alpha, x_start, x_end)
@@ -189,7 +192,8 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
         result = Plan(problem, method, integrator, profile, switching_points, steps, 0.0, alpha)
         if tolerance is None:
             break
-        excess = _Excess(*result.limit_ratios(_CHECKED[integrator, discretization]), problem.limits.names)
+        excess = _Excess(*result.limit_ratios(_CHECKED[integrator, discretization], along="path"),
+                         problem.limits.names)
         result.refinements = refinement
         result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = excess.kind_ratios
         over = excess.stages_over(tolerance)
@@ -322,23 +326,23 @@ DENSE_INTERVALS = 8
 BEND_TOLERANCE = 1e-3
 
 
+def _checked_points(gridpoints):
+    """The middles in s of the stages (N,), where the reachability check samples them and
+    :func:`_bent_stages` tests them."""
+    return gridpoints[:-1] + 0.5 * np.diff(gridpoints)  # as Plan.limit_ratios(along="path") places them
+
+
 def _bent_stages(result):
     """The stages whose q' or q'' is far from linear in s within them: there one checked sample
     a stage cannot vouch for the motion, so plan() checks more (:data:`DENSE_INTERVALS`). Tested
-    at each stage's middle in time (where the reachability check sampled it)."""
+    at each stage's middle in s (:func:`_checked_points`)."""
     grid = result.gridpoints
-    dynamics = result.problem.dynamics
-    N = grid.size - 1
-    s = result._stage_samples(np.arange(N), np.full(N, 0.5))[1]
-    points, index = np.unique(s, return_inverse=True)
-    _, dq_ends, ddq_ends = dynamics.joint_motion(grid)
-    _, dq_middles, ddq_middles = (values[index] for values in dynamics.joint_motion(points))
-    weight = ((s - grid[:-1]) / np.diff(grid))[:, None]
-    bent = np.zeros(N, dtype=bool)
+    _, dq_ends, ddq_ends = result.problem.dynamics.joint_motion(grid)
+    _, dq_middles, ddq_middles = result.problem.dynamics.joint_motion(_checked_points(grid))
+    bent = np.zeros(grid.size - 1, dtype=bool)
     for at_ends, at_middles in ((dq_ends, dq_middles), (ddq_ends, ddq_middles)):
         scale = max(np.abs(at_ends).max(), 1e-12)
-        linear = (1.0 - weight) * at_ends[:-1] + weight * at_ends[1:]
-        bent |= np.abs(at_middles - linear).max(axis=1) > BEND_TOLERANCE * scale
+        bent |= np.abs(at_middles - 0.5 * (at_ends[:-1] + at_ends[1:])).max(axis=1) > BEND_TOLERANCE * scale
     return np.flatnonzero(bent)
 
 

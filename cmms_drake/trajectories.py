@@ -138,8 +138,19 @@ class Plan:
         s[end], sdot[end] = self.gridpoints[stage[end] + 1], self.sdot[stage[end] + 1]
         return self.times[stage] + local, s, sdot, u, stage
 
-    def limit_ratios(self, fractions, stages=None):
-        """The least ratios to each kind of limit at ``fractions`` (F,) of every stage's duration.
+    def _path_samples(self, stage, fraction):
+        """s, sdot, sddot and stage (each (M,)) at ``fraction`` (M,) of the length in s of ``stage``
+        (M,): within a stage sdot^2 = sdot_i^2 + 2 sddot (s - s_i)."""
+        start, delta = self.gridpoints[stage], np.diff(self.gridpoints)[stage]
+        s = np.where(fraction == 1.0, self.gridpoints[stage + 1], start + fraction * delta)
+        u = self.sddot[stage]
+        sdot = np.sqrt(np.maximum(self.sdot[stage] ** 2 + 2.0 * u * (s - start), 0.0))
+        sdot = np.where(fraction == 1.0, self.sdot[stage + 1], sdot)
+        return s, sdot, u, stage
+
+    def limit_ratios(self, fractions, stages=None, along="time"):
+        """The least ratios to each kind of limit at ``fractions`` (F,) of every stage's duration
+        (``along="path"``: of its length in s).
 
         Kinds (columns): torque (max_j |tau_j| / limit_j; split methods: the torques of the
         stage's alpha; LPP: the least over the wrenches by
@@ -155,13 +166,16 @@ class Plan:
             s (M,), ratios (M, 3), the worst joint of each (M, 3: its index in the stacked
             joint vector), the stage of each sample (M,); M = N F.
         """
+        if along not in ("time", "path"):
+            raise CmmsError(f"along must be 'time' or 'path', got {along!r}")
         stages = np.arange(self.sddot.size) if stages is None else np.asarray(stages, dtype=int)
         with self.problem.lock:
-            return self._limit_ratios(np.asarray(fractions, dtype=float), stages)
+            return self._limit_ratios(np.asarray(fractions, dtype=float), stages, along)
 
-    def _limit_ratios(self, fractions, stages):
-        stage = np.repeat(stages, fractions.size)
-        _, s, sdot, u, stage = self._stage_samples(stage, np.tile(fractions, stages.size))
+    def _limit_ratios(self, fractions, stages, along):
+        stage, fraction = np.repeat(stages, fractions.size), np.tile(fractions, stages.size)
+        s, sdot, u, stage = self._path_samples(stage, fraction) if along == "path" else \
+            self._stage_samples(stage, fraction)[1:]
         ratios, joints = np.zeros((s.size, 3)), np.zeros((s.size, 3), dtype=int)
         points, index = np.unique(s, return_inverse=True)  # a stage's end is the next one's start
         unique = self.problem.dynamics.evaluate_many(points)
