@@ -118,3 +118,28 @@ def test_curved_turning_path_equals_inverse_dynamics():
         # The tips turn with the bar: J_i q_i' is the bar's spatial velocity per unit sdot at its centre.
         for arm in range(2):
             np.testing.assert_allclose(c.J[arm] @ c.dq[c.slices[arm]], v1[bar_v], atol=1e-12)
+
+
+def test_points_evaluated_ahead_answer_later_evaluations_of_any_of_them(problem_51, monkeypatch):
+    dynamics = problem_51.dynamics
+    grid = np.linspace(0.0, 1.0, 11)
+    middles = grid[:-1] + 0.5 * np.diff(grid)
+    expected = dynamics.evaluate_many(middles[::-1])  # outside remembered(): evaluated each time
+    with dynamics.remembered():
+        dynamics.evaluate_ahead(np.concatenate([grid, middles]))
+        calls = []
+        evaluate = dynamics._evaluate_many
+        monkeypatch.setattr(dynamics, "_evaluate_many", lambda s: calls.append(s) or evaluate(s))
+        found = dynamics.evaluate_many(middles[::-1])
+        assert dynamics.evaluate_many(grid).s.tolist() == grid.tolist()
+        assert not calls  # both from the one evaluation ahead
+        for name in ("q", "dq", "a", "b", "g", "H", "c_v", "path_frame"):
+            np.testing.assert_array_equal(getattr(found, name), getattr(expected, name))
+        dynamics.evaluate_many(middles + 1e-3)  # not among them: evaluated
+        assert len(calls) == 1
+    monkeypatch.undo()
+    with dynamics.remembered():  # forgotten after the block
+        calls = []
+        monkeypatch.setattr(dynamics, "_evaluate_many", lambda s: calls.append(s) or evaluate(s))
+        dynamics.evaluate_many(grid)
+        assert len(calls) == 1

@@ -167,3 +167,14 @@ def test_path_parameter_follows_s_and_holds_the_ends():
     np.testing.assert_allclose(plan_.path_parameter([-1.0, T + 1.0]), [0.0, 1.0], atol=1e-12)
     with pytest.raises(CmmsError, match="times must be finite"):
         plan_.path_parameter([0.1, float("nan")])
+
+
+def test_limit_ratios_along_the_path_sample_the_middles_in_s():
+    result = plan_for("5.1", "old")
+    s, path_ratios, _, stage = result.limit_ratios([0.0, 0.5, 1.0], along="path")
+    np.testing.assert_allclose(s.reshape(-1, 3)[:, 1], result.gridpoints[:-1] + 0.5 * np.diff(result.gridpoints),
+                               rtol=0.0, atol=1e-15)
+    _, time_ratios, _, _ = result.limit_ratios([0.0, 1.0])  # the stages' ends, either way
+    np.testing.assert_allclose(path_ratios.reshape(-1, 3, 3)[:, [0, 2]].reshape(-1, 3), time_ratios, rtol=1e-12)
+    with pytest.raises(CmmsError, match="along must be 'time' or 'path'"):
+        result.limit_ratios([0.5], along="s")
