@@ -145,18 +145,20 @@ def internal_rows(terms, K, internal_bounds):
     low, high = (np.asarray(x, dtype=float).ravel() for x in internal_bounds)
     keep = np.flatnonzero(np.isfinite(low) | np.isfinite(high))
     m = terms.H.shape[0]
-    frames = np.zeros((m, 6 * K, 6 * K))
-    for arm in range(K):
-        frames[:, 6 * arm:6 * arm + 6, 6 * arm:6 * arm + 6] = terms.path_frame
+    W = np.zeros((m, keep.size, 6 * K))  # row (arm i, component j) is row j of Lambda_i
+    for row, (arm, component) in enumerate(zip(*np.divmod(keep, 6))):
+        W[:, row, 6 * arm:6 * arm + 6] = terms.path_frame[:, component]
     zero = np.zeros((m, keep.size))
-    return _slabs(terms, K, frames[:, keep], (zero, zero, zero), low[keep], high[keep], np.full(keep.size, -1))
+    return _slabs(terms, K, W, (zero, zero, zero), low[keep], high[keep], np.full(keep.size, -1))
 
 
 def _slabs(terms, K, W, arm_terms, lower, upper, joints):
     """Rows W F + arm terms (u, x and constant parts, each (m, rows)) with F_i = P / K + z_i
     (eq. 6 with B_i = I): W (m, rows, 6 K) are the rows' coefficients of F."""
-    m = W.shape[0]
-    shared = W.reshape(m, -1, K, 6).sum(axis=2) / K  # each row's coefficients of P
+    shared = W[:, :, :6]
+    for arm in range(1, K):  # (as a sum over the arms' axis adds them, but without its strided reduction)
+        shared = shared + W[:, :, 6 * arm:6 * arm + 6]
+    shared = shared / K  # each row's coefficients of P
     u_coef, x_coef, offset = (t + np.einsum("mrk,mk->mr", shared, P)
                               for t, P in zip(arm_terms, (terms.H, terms.c_v, terms.c_g)))
     return SlabRows(offset, u_coef, x_coef, W @ _internal_basis(K), lower, upper, joints)
@@ -330,14 +332,14 @@ def wrenches_exist(rows, x, u):
     spanned = rows._replace(G=_row_space(rows.G))
     found = circuits(spanned)
     if found.complete.all():
-        return np.isfinite(torque_ratios(spanned, found, x, u)[0])
+        return np.isfinite(_least_ratios(found, x, u)[0])
     U, S, _ = np.linalg.svd(rows.G, full_matrices=False)
     ranks = (S > RANK_TOLERANCE * np.maximum(S[:, :1], 1e-300)).sum(axis=1)
     for rank in np.unique(ranks):
         at = np.flatnonzero(ranks == rank)
         fixed = SlabRows(rows.offset[at], rows.u_coef[at], rows.x_coef[at], U[at, :, :rank] * S[at, None, :rank],
                          rows.lower, rows.upper, rows.torque)
-        exist[at] = np.isfinite(torque_ratios(fixed, circuits(fixed), x[at], u[at])[0])
+        exist[at] = np.isfinite(_least_ratios(circuits(fixed), x[at], u[at])[0])
     return exist
 
 
@@ -357,6 +359,19 @@ def torque_ratios(rows, found, x, u):
     Returns:
         ratio (m,) and the joint (m,) of a torque row at its bound at the optimum (-1 if none).
     """
+    ratio, best = _least_ratios(found, x, u)
+    if best is None:
+        return ratio, np.full(x.size, -1)
+    points = np.arange(x.size)
+    members = found.support[best]  # (m, r + 1)
+    weight = np.abs(found.weights(points, best)) * np.where(rows.torque[members] >= 0, rows.upper[members], 0.0)
+    joint = rows.torque[members[points, np.argmax(weight, axis=1)]]
+    return ratio, np.where(weight.max(axis=1) > 0, joint, -1)
+
+
+def _least_ratios(found, x, u):
+    """The least ratio at each of m samples (:func:`torque_ratios`) and the circuit that bounds
+    it there (m,; None if there are no circuits)."""
     offset, u_coef, x_coef, per_ratio, low, high = found[2:8]
     value = offset + u_coef * u[:, None] + x_coef * x[:, None]
     over = np.maximum(value - high, low - value)  # how far the fixed rows leave to the torques
@@ -366,10 +381,6 @@ def torque_ratios(rows, found, x, u):
                          np.where(over > scale, np.inf, 0.0))
     ratio = np.where(np.isnan(ratio), 0.0, ratio)
     if ratio.shape[1] == 0:
-        return np.zeros(x.size), np.full(x.size, -1)
+        return np.zeros(x.size), None
     best = np.argmax(ratio, axis=1)
-    points = np.arange(x.size)
-    members = found.support[best]  # (m, r + 1)
-    weight = np.abs(found.weights(points, best)) * np.where(rows.torque[members] >= 0, rows.upper[members], 0.0)
-    joint = rows.torque[members[points, np.argmax(weight, axis=1)]]
-    return np.maximum(ratio[points, best], 0.0), np.where(weight.max(axis=1) > 0, joint, -1)
+    return np.maximum(ratio[np.arange(x.size), best], 0.0), best
