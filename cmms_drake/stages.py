@@ -47,6 +47,25 @@ class StageStep(NamedTuple):
     alpha_max: Optional[float]
 
 
+class _StageSequence(Sequence):
+    """Stages held as arrays, each stage object made when it is first asked for (``_stage(i)``)."""
+
+    def __init__(self, count):
+        self._stages = [None] * count
+
+    def __len__(self):
+        return len(self._stages)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        stage = self._stages[i]
+        if stage is None:
+            i = range(len(self))[i]
+            stage = self._stages[i] = self._stage(i)
+        return stage
+
+
 def _next_u_interval(x, delta, next_range):
     """sddot that takes x into next_range over a stage of length delta (all of R if no range)."""
     if next_range is None or delta == 0.0:
@@ -192,7 +211,7 @@ class SplitStage:
         return inside
 
 
-class SplitStages(Sequence):
+class SplitStages(_StageSequence):
     """The :class:`SplitStage` of each gridpoint, held as arrays: a stage object is made when it
     is asked for, and TOPP-RA's passes run over all stages in compiled code
     (:mod:`cmms_drake.split_passes`: the stages' own questions, compiled).
@@ -210,6 +229,7 @@ class SplitStages(Sequence):
     def __init__(self, staged, last, deltas, alpha_range):
         self.deltas, self.alpha_range = np.asarray(deltas, dtype=float), tuple(float(a) for a in alpha_range)
         N = self.deltas.size - 1
+        super().__init__(N + 1)
         self._rows = [old.StageRows(*(part[i] for part in staged)) for i in range(N)] + \
             [old.StageRows(*(part[N] for part in last))]
         width = max(staged.a0.shape[1], last.a0.shape[1])
@@ -217,18 +237,9 @@ class SplitStages(Sequence):
         self.rows = np.tile(free, (N + 1, 1, width))
         self.rows[:N, :, :staged.a0.shape[1]] = np.stack(staged, axis=1)
         self.rows[N, :, :last.a0.shape[1]] = np.stack([part[N] for part in last])
-        self._stages = [None] * (N + 1)
 
-    def __len__(self):
-        return len(self._stages)
-
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[k] for k in range(*i.indices(len(self)))]
-        i = range(len(self))[i]
-        if self._stages[i] is None:
-            self._stages[i] = SplitStage(self._rows[i], self.deltas[i], self.alpha_range)
-        return self._stages[i]
+    def _stage(self, i):
+        return SplitStage(self._rows[i], self.deltas[i], self.alpha_range)
 
     def backward_pass(self, x_end):
         """K (N + 1, 2) and the stage where the pass ends (-1: none), as
@@ -382,7 +393,7 @@ class PolygonStage:
         return self._explain().reason()
 
 
-class PolygonStages(Sequence):
+class PolygonStages(_StageSequence):
     """The :class:`PolygonStage` of each gridpoint, held as arrays: a stage object is made when
     it is asked for, and TOPP-RA's passes run over all stages in compiled code
     (:meth:`backward_pass`, :meth:`forward_pass`, the stage operations' own loops).
@@ -395,21 +406,12 @@ class PolygonStages(Sequence):
     """
 
     def __init__(self, lines, vertices, counts, deltas, explain):
+        super().__init__(counts.size)
         self.lines, self.vertices, self.counts, self.deltas = lines, vertices, counts, deltas
         self._explain = explain
-        self._stages = [None] * counts.size
 
-    def __len__(self):
-        return self.counts.size
-
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[k] for k in range(*i.indices(len(self)))]
-        i = range(len(self))[i]
-        if self._stages[i] is None:
-            self._stages[i] = PolygonStage(self.lines[i], self.vertices[i], self.counts[i], self.deltas[i],
-                                           lambda: self._explain(i))
-        return self._stages[i]
+    def _stage(self, i):
+        return PolygonStage(self.lines[i], self.vertices[i], self.counts[i], self.deltas[i], lambda: self._explain(i))
 
     def backward_pass(self, x_end):
         """K (N + 1, 2) and the stage where the pass ends (-1: none), as

@@ -33,7 +33,7 @@ class _Integrator:
     """Heun steps over the stages; counts the steps it takes."""
 
     def __init__(self, stages, gridpoints):
-        self.stages, self.s = stages, gridpoints
+        self.stages, self.s = stages, np.asarray(gridpoints, dtype=float).tolist()  # floats: the loops are Python's
         self.steps = 0
         self._mvc = {}
 
