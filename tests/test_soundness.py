@@ -176,7 +176,7 @@ def test_smooth_paths_have_no_corners():
 @pytest.mark.parametrize("method", ["lpp", "old"])
 def test_a_path_passing_a_millimetre_from_a_fold_is_planned_within_its_limits(method):
     # Arm 1's wrist passes 1 mm from its base: q' and q'' bend sharply within a stage there, so
-    # plan() checks seven samples in such stages and halves those past the tolerance.
+    # plan() checks such stages densely and halves those past the tolerance.
     scenario = cmms_drake.paper_scenario("5.1", path_start=(0.201, -0.3), path_end=(0.201, 0.4123))
     result = plan(scenario, method, num_gridpoints=100)
     assert result.refinements >= 1
