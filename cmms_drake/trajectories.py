@@ -240,7 +240,8 @@ class Plan:
                 if not after.size:
                     break
                 order = np.argsort(np.concatenate([np.arange(samples[0].size), after + 0.5]), kind="stable")
-                wrenches = [(wrenches + self._wrenches_at_samples(added_coefficients, added))[k] for k in order]
+                joined = wrenches + self._wrenches_at_samples(added_coefficients, added)
+                wrenches = [joined[k] for k in order]
                 samples = tuple(np.concatenate(parts)[order] for parts in zip(samples, added))
                 coefficients = coefficients.merged(added_coefficients, order)
         return samples, coefficients, wrenches
