@@ -112,8 +112,8 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
             speeds and joint accelerations of the planned motion may pass their
             limits between gridpoints, where the stages do not constrain them.
             After planning, the least ratios are checked in every stage
-            (interpolation: its middle; collocation: its end; switching: both
-            ends; densely in stages whose joint path bends within them);
+            (interpolation: its middle in s; collocation: its end; switching:
+            both ends; densely in stages whose joint path bends within them);
             stages beyond the tolerance are halved and the path is planned
             again. None skips the check. The plan's wrench trajectory is linear
             between its samples (ten a stage), so :func:`check_plan` can find it
