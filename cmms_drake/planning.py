@@ -348,12 +348,30 @@ def _bent_stages(result):
 
 def _dense_excess(result, stages, names):
     """The :class:`_Excess` of ``stages`` (unique) at :data:`DENSE_INTERVALS` samples a median
-    stage duration."""
+    stage duration (ends included), each local maximum raised to the peak between its
+    neighbours (:func:`_peaks`)."""
     durations = np.diff(result.times)
     counts = DENSE_INTERVALS * np.maximum(1, np.ceil(durations[stages] / np.median(durations))).astype(int)
-    parts = [result.limit_ratios(np.linspace(0.0, 1.0, count + 1)[1:-1], stages[counts == count])
-             for count in np.unique(counts)]
+    parts = []
+    for count in np.unique(counts):
+        chosen = stages[counts == count]
+        s, ratios, joints, stage = result.limit_ratios(np.linspace(0.0, 1.0, count + 1), chosen)
+        parts.append((s, _peaks(ratios.reshape(chosen.size, count + 1, 3)).reshape(-1, 3), joints, stage))
     return _Excess(*(np.concatenate(values) for values in zip(*parts)), names)
+
+
+def _peaks(ratios):
+    """The ratios (stages, F, kinds) at F uniform samples of each stage, each local maximum
+    raised to the vertex of the parabola through it and its two neighbours: where a peak falls
+    between samples, the samples alone would miss its top by O(h^2)."""
+    left, middle, right = ratios[:, :-2], ratios[:, 1:-1], ratios[:, 2:]
+    with np.errstate(invalid="ignore"):
+        curvature = 2.0 * middle - left - right
+        summit = np.isfinite(curvature) & (curvature > 0.0) & (middle >= left) & (middle >= right)
+        rise = (right - left) ** 2 / (8.0 * np.where(summit, curvature, 1.0))
+    peaks = ratios.copy()
+    peaks[:, 1:-1] = np.where(summit, middle + rise, middle)
+    return peaks
 
 
 def _halved(gridpoints, stages):

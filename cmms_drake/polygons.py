@@ -93,6 +93,8 @@ def _cut_all(lines, verts, count, planes, rows, shear, scratch_lines, scratch_ve
     """Cut the polygon in place by the first ``rows`` rows a u + b x <= c of ``planes`` (H, 3),
     taken at (u, x + shear u); returns the count. A row that holds on the polygon's bounding box
     holds on the polygon: it is passed over without looking at the vertices."""
+    if count == 0:
+        return 0
     distance = np.empty(lines.shape[0])
     box = _bounding_box(verts, count)
     for j in range(rows):

@@ -5,7 +5,7 @@ import pytest
 from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from cmms_drake import CmmsProblem, paper_scenario, three_planar_arms
-from cmms_drake import circuits
+from cmms_drake import circuits, polygons
 from cmms_drake.errors import InfeasibleError
 from cmms_drake.planning import build_stages, plan
 from cmms_drake.reachability import reachability
@@ -189,3 +189,10 @@ def test_a_rank_drop_marks_the_circuits_incomplete():
     rows = circuits.SlabRows(np.zeros((2, 4)), np.ones((2, 4)), np.ones((2, 4)), G, -np.ones(4), np.ones(4),
                              np.arange(4))
     np.testing.assert_array_equal(circuits.circuits(rows).complete, [True, False])
+
+
+def test_an_empty_stage_has_no_speeds_to_reach_from():
+    """A stage whose polygon is empty (count 0) answers "none", not numpy's error on no vertices."""
+    lines, vertices = np.zeros((6, 3)), np.zeros((6, 2))
+    assert not polygons.x_extent(lines, vertices, 0, 0.1, 0.0, 1.0)[0]
+    assert not polygons.reaching_interval(lines, vertices, 0, 0.1, 0.5, 0.0, 1.0)[0]

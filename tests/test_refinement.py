@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cmms_drake import DiscretizationError
-from cmms_drake.planning import plan
+from cmms_drake.planning import _peaks, plan
 from cmms_drake.verification import check_plan
 from conftest import problem_for
 
@@ -63,3 +63,17 @@ def test_interpolation_needs_no_refinement_and_lpp_wrenches_stay_within_limits()
     result = uneven_plan(method="lpp")
     assert result.refinements == 0 and 1.0 < result.torque_ratio <= 1.01
     assert check_plan(result).torque_ratio <= 1.005
+
+
+def test_dense_checks_find_the_peak_between_their_samples():
+    """A ratio peaking between two samples: the samples miss its top, the parabola through the
+    highest sample and its neighbours finds it (exactly, for a parabola)."""
+    t = np.linspace(0.0, 1.0, 9)
+    ratio = 1.0 - 3.0 * (t - 0.43) ** 2
+    kinds = np.stack([ratio, np.zeros_like(t), np.full_like(t, np.inf)], axis=1)[None]  # (1 stage, 9, 3)
+    peaks = _peaks(kinds)
+    assert kinds[0, :, 0].max() < 1.0 - 1e-3
+    np.testing.assert_allclose(peaks[0, :, 0].max(), 1.0, rtol=1e-12)
+    np.testing.assert_array_equal(peaks[0, :, 1], 0.0)  # flat: no peak
+    assert np.all(np.isinf(peaks[0, :, 2]))  # no wrenches at all stays so
+    assert np.all(peaks >= kinds)
