@@ -18,6 +18,8 @@ from numba import njit
 U_BOX = 1e12
 #: Relative tolerance of "on the line" when cutting.
 _TOLERANCE = 1e-13
+#: The ``near`` and ``part`` of :func:`_cut_all` that take every row.
+_ALL = ((0.0, 0.0, 0.0, 0.0), np.int64(0))
 
 
 @njit(cache=True, error_model="numpy")
@@ -89,17 +91,22 @@ def _box(lines, verts, x_max):
 
 
 @njit(cache=True, error_model="numpy")
-def _cut_all(lines, verts, count, planes, rows, shear, scratch_lines, scratch_verts):
+def _cut_all(lines, verts, count, planes, rows, shear, scratch_lines, scratch_verts, distance, near, part):
     """Cut the polygon in place by the first ``rows`` rows a u + b x <= c of ``planes`` (H, 3),
     taken at (u, x + shear u); returns the count. A row that holds on the polygon's bounding box
-    holds on the polygon: it is passed over without looking at the vertices."""
+    holds on the polygon: it is passed over without looking at the vertices. ``part`` 1 takes
+    only the rows that reach into the box ``near`` (u_low, u_high, x_low, x_high), 2 only the
+    others, 0 all (:data:`_ALL`). ``scratch_*`` and ``distance`` are work space of the polygon's
+    capacity. (Callers pass ``part`` as an int64, not a literal: one compilation serves all.)"""
     if count == 0:
         return 0
-    distance = np.empty(lines.shape[0])
-    box = _bounding_box(verts, count)
+    u_low, u_high, x_low, x_high = _bounding_box(verts, count)
     for j in range(rows):
         a, b, c = planes[j, 0] + shear * planes[j, 1], planes[j, 1], planes[j, 2]
-        if a * (box[1] if a > 0.0 else box[0]) + b * (box[3] if b > 0.0 else box[2]) < c:
+        if part != 0 and (a * (near[1] if a > 0.0 else near[0]) + b * (near[3] if b > 0.0 else near[2]) >= c) \
+                != (part == 1):
+            continue
+        if a * (u_high if a > 0.0 else u_low) + b * (x_high if b > 0.0 else x_low) < c:
             continue
         m = _cut(lines, verts, count, a, b, c, scratch_lines, scratch_verts, distance)
         if m == -1:
@@ -109,17 +116,19 @@ def _cut_all(lines, verts, count, planes, rows, shear, scratch_lines, scratch_ve
         verts[:count] = scratch_verts[:count]
         if count == 0:
             break
-        box = _bounding_box(verts, count)
+        u_low, u_high, x_low, x_high = _bounding_box(verts, count)
     return count
 
 
 @njit(cache=True, error_model="numpy")
 def _bounding_box(verts, count):
-    """(least u, largest u, least x, largest x) of the first ``count`` vertices."""
-    box = np.empty(4)
-    box[0], box[1] = verts[:count, 0].min(), verts[:count, 0].max()
-    box[2], box[3] = verts[:count, 1].min(), verts[:count, 1].max()
-    return box
+    """(least u, largest u, least x, largest x) of the first ``count`` vertices (count >= 1)."""
+    u_low = u_high = verts[0, 0]
+    x_low = x_high = verts[0, 1]
+    for k in range(1, count):
+        u_low, u_high = min(u_low, verts[k, 0]), max(u_high, verts[k, 0])
+        x_low, x_high = min(x_low, verts[k, 1]), max(x_high, verts[k, 1])
+    return u_low, u_high, x_low, x_high
 
 
 @njit(cache=True, error_model="numpy")
@@ -133,10 +142,20 @@ def polygons(planes, x_max):
     capacity = H + 4
     lines, verts = np.zeros((m, capacity, 3)), np.zeros((m, capacity, 2))
     counts = np.zeros(m, dtype=np.int64)
-    scratch_lines, scratch_verts = np.empty((capacity, 3)), np.empty((capacity, 2))
+    scratch_lines, scratch_verts, distance = np.empty((capacity, 3)), np.empty((capacity, 2)), np.empty(capacity)
     for i in range(m):
         count = _box(lines[i], verts[i], x_max)
-        counts[i] = _cut_all(lines[i], verts[i], count, planes[i], H, 0.0, scratch_lines, scratch_verts)
+        if i > 0 and counts[i - 1] > 0:
+            # the previous point's polygon is nearly this one: the planes that reach into its
+            # bounding box cut first, and the bounding-box test then passes over most of the others
+            near = _bounding_box(verts[i - 1], counts[i - 1])
+            count = _cut_all(lines[i], verts[i], count, planes[i], H, 0.0, scratch_lines, scratch_verts, distance,
+                             near, np.int64(1))
+            counts[i] = _cut_all(lines[i], verts[i], count, planes[i], H, 0.0, scratch_lines, scratch_verts,
+                                 distance, near, np.int64(2))
+        else:
+            counts[i] = _cut_all(lines[i], verts[i], count, planes[i], H, 0.0, scratch_lines, scratch_verts,
+                                 distance, *_ALL)
     return lines, verts, counts
 
 
@@ -148,13 +167,13 @@ def stage_polygons(lines, verts, counts, deltas):
     capacity = 2 * L
     out_lines, out_verts = np.zeros((m, capacity, 3)), np.zeros((m, capacity, 2))
     out_counts = np.zeros(m, dtype=np.int64)
-    scratch_lines, scratch_verts = np.empty((capacity, 3)), np.empty((capacity, 2))
+    scratch_lines, scratch_verts, distance = np.empty((capacity, 3)), np.empty((capacity, 2)), np.empty(capacity)
     for i in range(m):
         count = counts[i]
         out_lines[i, :count], out_verts[i, :count] = lines[i, :count], verts[i, :count]
         if i < m - 1 and count > 0:
             count = _cut_all(out_lines[i], out_verts[i], count, lines[i + 1], counts[i + 1],
-                             2.0 * deltas[i], scratch_lines, scratch_verts) if counts[i + 1] > 0 else 0
+                             2.0 * deltas[i], scratch_lines, scratch_verts, distance, *_ALL) if counts[i + 1] > 0 else 0
         out_counts[i] = count
     return out_lines, out_verts, out_counts
 
@@ -162,16 +181,30 @@ def stage_polygons(lines, verts, counts, deltas):
 @njit(cache=True, error_model="numpy")
 def x_extent(lines, verts, count, delta, low, high):
     """(found, least x, largest x) over the polygon where low <= x + 2 delta u <= high."""
-    capacity = count + 2
-    work_lines, work_verts = np.empty((capacity, 3)), np.empty((capacity, 2))
+    return _x_extent(lines, verts, count, delta, low, high, _work_space(count + 2))
+
+
+@njit(cache=True, error_model="numpy")
+def _work_space(capacity):
+    """Work space for :func:`_x_extent` on polygons of up to ``capacity`` - 2 edges: the cut copy's
+    lines and vertices, the cuts' scratch lines and vertices, the distances and the band."""
+    return (np.empty((capacity, 3)), np.empty((capacity, 2)), np.empty((capacity, 3)), np.empty((capacity, 2)),
+            np.empty(capacity), np.empty((2, 3)))
+
+
+@njit(cache=True, error_model="numpy")
+def _x_extent(lines, verts, count, delta, low, high, work):
+    """:func:`x_extent` in the work space ``work`` (:func:`_work_space`)."""
+    work_lines, work_verts, scratch_lines, scratch_verts, distance, band = work
     work_lines[:count], work_verts[:count] = lines[:count], verts[:count]
-    band = np.zeros((2, 3))
+    band[:, :2] = 0.0
     band[:, 2] = 1.0  # 0 u + 0 x <= 1 where that side is open
     if np.isfinite(high):
         band[0, 0], band[0, 1], band[0, 2] = 2.0 * delta, 1.0, high
     if np.isfinite(low):
         band[1, 0], band[1, 1], band[1, 2] = -2.0 * delta, -1.0, -low
-    count = _cut_all(work_lines, work_verts, count, band, band.shape[0], 0.0, np.empty((capacity, 3)), np.empty((capacity, 2)))
+    count = _cut_all(work_lines, work_verts, count, band, band.shape[0], 0.0, scratch_lines, scratch_verts, distance,
+                     *_ALL)
     if count == 0:
         return False, 0.0, 0.0
     return True, work_verts[:count, 1].min(), work_verts[:count, 1].max()
@@ -213,9 +246,10 @@ def backward_pass(lines, verts, counts, deltas, x_end, x_cap):
     K = np.full((N + 1, 2), x_end)
     if not u_interval(lines[N], verts[N], counts[N], x_end)[0]:
         return K, N
+    work = _work_space(lines.shape[1] + 2)
     for i in range(N - 1, -1, -1):
         low, high = (-np.inf, np.inf) if deltas[i] == 0.0 else (K[i + 1, 0], K[i + 1, 1])
-        found, x_low, x_high = x_extent(lines[i], verts[i], counts[i], deltas[i], low, high)
+        found, x_low, x_high = _x_extent(lines[i], verts[i], counts[i], deltas[i], low, high, work)
         if not found:
             return K, i
         K[i, 0], K[i, 1] = x_low, min(x_high, x_cap)
