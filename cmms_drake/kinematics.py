@@ -180,6 +180,8 @@ class PlanarArmPath:
     """
 
     REFERENCE_SAMPLES = 401
+    #: Its whole path is checked when it is made (reach and singularities, between samples too).
+    CHECKED_WHEN_MADE = True
 
     def __init__(self, path, geometry, grasp, elbow_sign, arm):
         self.path, self.geometry, self.elbow_sign, self.arm = path, geometry, elbow_sign, arm
@@ -290,8 +292,12 @@ class SystemJointPath:
         return JointPathPoint(*(part[0] for part in self.evaluate_many([s])))
 
     def check_reachable(self, num_samples=201):
-        """Raise UnreachableError at the first unreachable s of a uniform sample (ends included)."""
-        self.evaluate_many(np.linspace(0.0, 1.0, num_samples))
+        """Raise UnreachableError at the first unreachable s of a uniform sample (ends included),
+        for each arm whose path was not checked whole when it was made (``CHECKED_WHEN_MADE``)."""
+        s = np.linspace(0.0, 1.0, num_samples)
+        for arm in self.arm_paths:
+            if not getattr(arm, "CHECKED_WHEN_MADE", False):
+                arm.evaluate_many(s)
 
 
 class GivenArmPath:
