@@ -145,17 +145,15 @@ def polygons(planes, x_max):
     scratch_lines, scratch_verts, distance = np.empty((capacity, 3)), np.empty((capacity, 2)), np.empty(capacity)
     for i in range(m):
         count = _box(lines[i], verts[i], x_max)
-        if i > 0 and counts[i - 1] > 0:
-            # the previous point's polygon is nearly this one: the planes that reach into its
-            # bounding box cut first, and the bounding-box test then passes over most of the others
-            near = _bounding_box(verts[i - 1], counts[i - 1])
+        # the previous point's polygon is nearly this one: the planes that reach into its bounding
+        # box cut first, and the bounding-box test then passes over most of the others (the first
+        # point takes its own box: the planes that hold on all of it cut nothing anyway)
+        previous = i > 0 and counts[i - 1] > 0
+        near = _bounding_box(verts[i - 1], counts[i - 1]) if previous else _bounding_box(verts[i], count)
+        for part in (np.int64(1), np.int64(2)):
             count = _cut_all(lines[i], verts[i], count, planes[i], H, 0.0, scratch_lines, scratch_verts, distance,
-                             near, np.int64(1))
-            counts[i] = _cut_all(lines[i], verts[i], count, planes[i], H, 0.0, scratch_lines, scratch_verts,
-                                 distance, near, np.int64(2))
-        else:
-            counts[i] = _cut_all(lines[i], verts[i], count, planes[i], H, 0.0, scratch_lines, scratch_verts,
-                                 distance, *_ALL)
+                             near, part)
+        counts[i] = count
     return lines, verts, counts
 
 
