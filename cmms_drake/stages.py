@@ -230,8 +230,7 @@ class SplitStages(_StageSequence):
         self.deltas, self.alpha_range = np.asarray(deltas, dtype=float), tuple(float(a) for a in alpha_range)
         N = self.deltas.size - 1
         super().__init__(N + 1)
-        self._rows = [old.StageRows(*(part[i] for part in staged)) for i in range(N)] + \
-            [old.StageRows(*(part[N] for part in last))]
+        self._staged, self._last = staged, last
         width = max(staged.a0.shape[1], last.a0.shape[1])
         free = np.array([0.0] * 6 + [-np.inf, np.inf])[:, None]  # a row every kernel passes over
         self.rows = np.tile(free, (N + 1, 1, width))
@@ -239,7 +238,8 @@ class SplitStages(_StageSequence):
         self.rows[N, :, :last.a0.shape[1]] = np.stack([part[N] for part in last])
 
     def _stage(self, i):
-        return SplitStage(self._rows[i], self.deltas[i], self.alpha_range)
+        rows = self._staged if i < len(self) - 1 else self._last
+        return SplitStage(old.StageRows(*(part[i] for part in rows)), self.deltas[i], self.alpha_range)
 
     def backward_pass(self, x_end):
         """K (N + 1, 2) and the stage where the pass ends (-1: none), as
