@@ -144,15 +144,19 @@ class CoefficientSeries(Sequence):
     def take(self, index):
         """The series at the points ``index`` (k,) (repeats allowed)."""
         index = np.asarray(index, dtype=int)
-        values = {name: getattr(self, name)[index] for name in self._FIELDS if name != "J"}
-        return CoefficientSeries(self.slices, J=tuple(J[index] for J in self.J), **values)
+        return self._mapped(lambda values: values[index])
 
     def merged(self, other, order):
         """The points of this series, then those of ``other``, taken at ``order`` (indices
         into both)."""
-        values = {name: np.concatenate([getattr(self, name), getattr(other, name)])[order]
+        return self._mapped(lambda mine, theirs: np.concatenate([mine, theirs])[order], other)
+
+    def _mapped(self, function, *others):
+        """The series whose every field (each arm's J too) is ``function`` of this series' and
+        ``others``' fields."""
+        values = {name: function(getattr(self, name), *(getattr(series, name) for series in others))
                   for name in self._FIELDS if name != "J"}
-        J = tuple(np.concatenate([mine, theirs])[order] for mine, theirs in zip(self.J, other.J))
+        J = tuple(function(*parts) for parts in zip(self.J, *(series.J for series in others)))
         return CoefficientSeries(self.slices, J=J, **values)
 
     def required_wrench(self, sdot, sddot):
