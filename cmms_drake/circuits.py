@@ -294,7 +294,8 @@ def half_planes(rows, found, kinematic=None):
 
     Half-planes that bound nothing (an infinite side) are 0 u + 0 x <= 1.
     """
-    offset, u_coef, x_coef, per_ratio, low, high = found[2:8]
+    offset, u_coef, x_coef = found.offset, found.u_coef, found.x_coef
+    per_ratio, low, high = found.per_ratio, found.low, found.high
     planes = [np.stack([u_coef, x_coef, per_ratio + high - offset], axis=2),
               np.stack([-u_coef, -x_coef, per_ratio - low + offset], axis=2)]
     if kinematic is not None:
@@ -372,7 +373,8 @@ def torque_ratios(rows, found, x, u):
 def _least_ratios(found, x, u):
     """The least ratio at each of m samples (:func:`torque_ratios`) and the circuit that bounds
     it there (m,; None if there are no circuits)."""
-    offset, u_coef, x_coef, per_ratio, low, high = found[2:8]
+    offset, u_coef, x_coef = found.offset, found.u_coef, found.x_coef
+    per_ratio, low, high = found.per_ratio, found.low, found.high
     value = offset + u_coef * u[:, None] + x_coef * x[:, None]
     over = np.maximum(value - high, low - value)  # how far the fixed rows leave to the torques
     scale = FEASIBILITY_TOLERANCE * (np.abs(value) + np.abs(high) + np.abs(low) + 1.0)

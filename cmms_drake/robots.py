@@ -329,8 +329,9 @@ def _model_text(path, packages, name, geometry):
     """The URDF/SDF text of ``path`` with relative URIs made file:// URLs and, with
     ``geometry``, every mesh Drake cannot use in its role replaced by its bounding box (.stl)
     or dropped, and the notes of what was replaced (for a warning on ``cmms_drake``); None for
-    the text if the file is neither URDF nor SDF. Drake parses a model from text about fifty times faster than from its file (whose
-    parse resolves the file's context anew each time: about 25 ms for the paper's arm)."""
+    the text if the file is neither URDF nor SDF. Drake parses a model from text about fifty
+    times faster than from its file (whose parse resolves the file's context anew each time:
+    about 25 ms for the paper's arm)."""
     meshes = {".urdf": _UrdfMeshes, ".sdf": _SdfMeshes}.get(os.path.splitext(path)[1].lower())
     if meshes is None:
         return None, []
