@@ -80,13 +80,13 @@ def inverse_kinematics(geometry, elbow_sign, x, dx, ddx, s, arm):
     """
     x, dx, ddx = (np.ascontiguousarray(values, dtype=float) for values in (x, dx, ddx))
     lengths, base = np.asarray(geometry.lengths, dtype=float), np.asarray(geometry.base, dtype=float)
-    q, dq, ddq, failure, k = _planar_ik(lengths, base, float(elbow_sign), x, dx, ddx, SINGULAR_SIN_Q2)
+    wrist, cosines = _wrist_cosines(lengths, base, x)
+    q, dq, ddq, failure, k = _planar_ik(lengths, float(elbow_sign), x, dx, ddx, wrist, cosines, SINGULAR_SIN_Q2)
     if failure == _OUT_OF_REACH:
-        l1, l2, l3 = lengths
-        wrist = x[k, :2] - l3 * np.array([np.cos(x[k, 2]), np.sin(x[k, 2])]) - base
+        l1, l2, _ = lengths
         raise UnreachableError(
             f"{arm} cannot reach the grasp at s = {s[k]:.6g}: its wrist at "
-            f"({wrist[0] + base[0]:.6g}, {wrist[1] + base[1]:.6g}) m is {np.linalg.norm(wrist):.6g} m "
+            f"({wrist[k, 0] + base[0]:.6g}, {wrist[k, 1] + base[1]:.6g}) m is {np.linalg.norm(wrist[k]):.6g} m "
             f"from the base, outside [{abs(l1 - l2):.6g}, {l1 + l2:.6g}] m")
     if failure == _SINGULAR:
         raise UnreachableError(f"{arm} is singular at s = {s[k]:.6g} (q2 = {q[k, 1]:.6g} rad)")
@@ -97,19 +97,30 @@ _OUT_OF_REACH, _SINGULAR = 1, 2
 
 
 @njit(cache=True, error_model="numpy")
-def _planar_ik(lengths, base, elbow_sign, x, dx, ddx, singular_sin):
-    """q, q', q'' (each (m, 3)) of the tip tasks x, x', x'' (m, 3), and (failure, index): 0 and
-    -1, or _OUT_OF_REACH / _SINGULAR at the first such sample (every sample is tested for reach
-    before any for a singularity). q' = J^-1 x', q'' = J^-1 (x'' - J' q') with the task Jacobian J."""
+def _wrist_cosines(lengths, base, x):
+    """The wrist points relative to the base (m, 2), m, and cos q2 (m,) of a planar 3R arm
+    whose tip tasks are ``x`` (m, 3); |cos q2| > 1 out of reach."""
     l1, l2, l3 = lengths[0], lengths[1], lengths[2]
     m = x.shape[0]
-    q, dq, ddq = np.zeros((m, 3)), np.zeros((m, 3)), np.zeros((m, 3))
-    cosines, wrist = np.empty(m), np.empty((m, 2))
+    wrist, cosines = np.empty((m, 2)), np.empty(m)
     for k in range(m):
         wx = x[k, 0] - l3 * np.cos(x[k, 2]) - base[0]
         wy = x[k, 1] - l3 * np.sin(x[k, 2]) - base[1]
         wrist[k, 0], wrist[k, 1] = wx, wy
         cosines[k] = (wx * wx + wy * wy - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
+    return wrist, cosines
+
+
+@njit(cache=True, error_model="numpy")
+def _planar_ik(lengths, elbow_sign, x, dx, ddx, wrist, cosines, singular_sin):
+    """q, q', q'' (each (m, 3)) of the tip tasks x, x', x'' (m, 3) with their wrist points and
+    elbow cosines (:func:`_wrist_cosines`), and (failure, index): 0 and -1, or _OUT_OF_REACH /
+    _SINGULAR at the first such sample (every sample is tested for reach before any for a
+    singularity). q' = J^-1 x', q'' = J^-1 (x'' - J' q') with the task Jacobian J."""
+    l1, l2, l3 = lengths[0], lengths[1], lengths[2]
+    m = x.shape[0]
+    q, dq, ddq = np.zeros((m, 3)), np.zeros((m, 3)), np.zeros((m, 3))
+    for k in range(m):
         if not abs(cosines[k]) <= 1.0:
             return q, dq, ddq, _OUT_OF_REACH, k
     J, rhs = np.empty((3, 3)), np.empty(3)
@@ -228,10 +239,8 @@ class PlanarArmPath:
 
 def elbow_cosine(geometry, x):
     """cos q2 of a planar 3R arm whose tip task is ``x`` (m, 3); |cos q2| > 1 out of reach."""
-    l1, l2, l3 = geometry.lengths
-    phi = x[:, 2]
-    wrist = x[:, :2] - l3 * np.column_stack([np.cos(phi), np.sin(phi)]) - geometry.base
-    return (np.einsum("ij,ij->i", wrist, wrist) - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
+    return _wrist_cosines(np.asarray(geometry.lengths, dtype=float), np.asarray(geometry.base, dtype=float),
+                          np.ascontiguousarray(x, dtype=float))[1]
 
 
 def _grid_minima(f, low, high, tolerance=1e-10, points=33):
