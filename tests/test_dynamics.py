@@ -1,10 +1,12 @@
 """Eq. (5)-(6) coefficients against Drake's inverse dynamics along random smooth motions."""
 
+import contextlib
+
 import numpy as np
 import pytest
 from pydrake.multibody.tree import MultibodyForces
 
-from cmms_drake import CmmsProblem, build_plant, paper_scenario
+from cmms_drake import CmmsError, CmmsProblem, build_plant, paper_scenario
 from paths import TurningArc
 
 
@@ -143,3 +145,16 @@ def test_points_evaluated_ahead_answer_later_evaluations_of_any_of_them(problem_
         monkeypatch.setattr(dynamics, "_evaluate_many", lambda s: calls.append(s) or evaluate(s))
         dynamics.evaluate_many(grid)
         assert len(calls) == 1
+
+
+def test_joint_motion_is_the_coefficients_joint_path(problem_51):
+    s = np.linspace(0.0, 1.0, 7)
+    expected = problem_51.dynamics.evaluate_many(s)
+    for remembered in (False, True):
+        with problem_51.dynamics.remembered() if remembered else contextlib.nullcontext():
+            q, dq, ddq = problem_51.dynamics.joint_motion(s)
+        np.testing.assert_array_equal(q, expected.q)
+        np.testing.assert_array_equal(dq, expected.dq)
+        np.testing.assert_array_equal(ddq, expected.ddq)
+    with pytest.raises(CmmsError, match=r"must lie in \[0, 1\]"):
+        problem_51.dynamics.joint_motion([0.5, 1.5])
