@@ -98,6 +98,13 @@ class CmmsProblem:
         rows = circuits.slab_rows(coefficients, self.torque_limits, self._internal_bounds)
         return None if circuits.circuit_count(rows) > circuits.MAX_CIRCUITS else rows
 
+    def lpp_wrench_rows(self, coefficients):
+        """LPP's rows at the points of ``coefficients`` with G in the internal wrenches
+        (:func:`~cmms_drake.circuits.wrench_rows`: the plans' wrench choice), None for soft contact."""
+        if self.system.contact != "rigid":
+            return None
+        return circuits.wrench_rows(coefficients, self.torque_limits, self._internal_bounds)
+
     def lpp_circuits(self, coefficients):
         """(rows, their :class:`~cmms_drake.circuits.Circuits`), or None (see :meth:`lpp_rows`; also
         where the wrench rows lose rank at some point, whose circuits are then smaller sets).

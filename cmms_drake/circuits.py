@@ -117,6 +117,13 @@ def slab_rows(coefficients, torque_limits, internal_bounds=None):
     Returns:
         :class:`SlabRows`, with G in coordinates of the span of its columns (rank r).
     """
+    rows = wrench_rows(coefficients, torque_limits, internal_bounds)
+    return rows._replace(G=_row_space(rows.G))
+
+
+def wrench_rows(coefficients, torque_limits, internal_bounds=None):
+    """The slab rows of :func:`slab_rows` with G in the internal wrenches z = (z_1 .. z_{K-1})
+    themselves (F_i = P / K + z_i, z_K = -sum z_i): G (m, rows, 6 (K - 1))."""
     c = coefficients
     K = len(c.slices)
     limits = np.asarray(torque_limits, dtype=float)
@@ -130,7 +137,7 @@ def slab_rows(coefficients, torque_limits, internal_bounds=None):
     if internal_bounds is not None:
         rows = SlabRows(*(np.concatenate(parts, axis=1 if k < 4 else 0) for k, parts in
                           enumerate(zip(rows, internal_rows(c, K, internal_bounds)))))
-    return rows._replace(G=_row_space(rows.G))
+    return rows
 
 
 def internal_rows(terms, K, internal_bounds):

@@ -344,11 +344,13 @@ class LeastInternalProgram:
         internal = np.kron(np.eye(shape.num_arms) - 1.0 / shape.num_arms, np.eye(6))
         prog.AddQuadraticCost(2.0 * internal.T @ internal, np.zeros(shape.num_wrench), self._block.F,
                               is_convex=True)
-        self.prog, self._solver = prog, ClarabelSolver()
+        self.prog, self._solver, self._limits = prog, ClarabelSolver(), limits
 
-    def wrenches(self, coefficients, x, u):
+    def wrenches(self, coefficients, x, u, ratio=1.0):
         """The wrenches (K, 6) of least internal wrench at sdot^2 = x, sddot = u (1/s^2), or None if
-        no torques within the limits and wrenches within the force constraints move the object so."""
+        no torques within ``ratio`` (>= 1) times the limits and wrenches within the force
+        constraints move the object so."""
+        self._block.torque_box.evaluator().set_bounds(-ratio * self._limits, ratio * self._limits)
         self._block.load(coefficients, 0.0)
         self._ux.evaluator().set_bounds([u, x], [u, x])
         result = self._solver.Solve(self.prog)
