@@ -5,8 +5,9 @@ is exactly quadratic on each stage and the times follow from
 t_{i+1} - t_i = 2 (s_{i+1} - s_i) / (sdot_i + sdot_{i+1}). The joint, torque
 and wrench trajectories are sampled ``SAMPLES_PER_STAGE`` times a stage from
 the exact joint path and dynamics, and more where the wrenches, linear between
-two samples, would pass the torque limits between them (``SAMPLE_TOLERANCE``);
-they are built on first use.
+two samples, would pass the torque limits between them (``SAMPLE_TOLERANCE``)
+or where two samples' torques differ by more than ``TORQUE_RESOLUTION`` of a
+limit; they are built on first use.
 """
 
 import functools
@@ -16,8 +17,10 @@ from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
 from cmms_drake import circuits
+from cmms_drake.dynamics import CoefficientSeries
 from cmms_drake.errors import CmmsError
 from cmms_drake.kinematic_limits import kinematic_ratios
+from cmms_drake.least_internal import least_internal_wrenches
 
 SAMPLES_PER_STAGE = 10
 #: How far (relative to the limits) the torques of a plan's wrench trajectory, which is linear
@@ -26,6 +29,14 @@ SAMPLES_PER_STAGE = 10
 #: MAX_SAMPLE_HALVINGS times (near a singularity the dynamics curve within a few milliseconds).
 SAMPLE_TOLERANCE = 1e-4
 MAX_SAMPLE_HALVINGS = 8
+#: How far apart (relative to the limits) the torques of two neighbouring samples of a stage
+#: may be: where they are further apart, a sample is added between them (also at most
+#: MAX_SAMPLE_HALVINGS times), so the torque trajectory resolves where the wrenches turn fast.
+TORQUE_RESOLUTION = 1e-2
+#: Where a sample needs more than the torque limits, the LPP wrenches are chosen among those
+#: within its least torque ratio times 1 + RATIO_SLACK (the set at the ratio itself is a face,
+#: of no thickness for the interior-point QP).
+RATIO_SLACK = 1e-6
 
 
 def stage_times(gridpoints, x):
@@ -230,38 +241,44 @@ class Plan:
         """The samples the trajectories interpolate (times, s, sdot, sddot and stage, each (M,)),
         the coefficients there and the wrenches (K, 6) at each, None at samples where no wrenches
         within the force constraints move the object as planned: :attr:`_samples`, and more
-        where the linear wrenches between two of them pass their torques (SAMPLE_TOLERANCE)."""
+        between two of them where the linear wrenches pass their torques (SAMPLE_TOLERANCE) or
+        where their torques differ by more than TORQUE_RESOLUTION."""
         samples = self._samples
         with self.problem.lock:
             coefficients = self.problem.dynamics.evaluate_many(samples[1])
             wrenches = self._wrenches_at_samples(coefficients, samples)
+            fresh = np.ones(samples[0].size, dtype=bool)
             for _ in range(MAX_SAMPLE_HALVINGS):
-                after, added, added_coefficients = self._halvings(samples, coefficients, wrenches)
+                after, added, added_coefficients = self._halvings(samples, coefficients, wrenches, fresh)
                 if not after.size:
                     break
                 order = np.argsort(np.concatenate([np.arange(samples[0].size), after + 0.5]), kind="stable")
                 joined = wrenches + self._wrenches_at_samples(added_coefficients, added)
                 wrenches = [joined[k] for k in order]
+                fresh = np.concatenate([np.zeros(samples[0].size, dtype=bool), np.ones(after.size, dtype=bool)])[order]
                 samples = tuple(np.concatenate(parts)[order] for parts in zip(samples, added))
                 coefficients = coefficients.merged(added_coefficients, order)
         return samples, coefficients, wrenches
 
     def _wrenches_at_samples(self, coefficients, samples):
-        """The wrenches (K, 6) at each sample (None where there are none), a list."""
-        wrenches = []
-        for c, sdot, u, stage in zip(coefficients, *samples[2:]):
-            try:
-                wrenches.append(self.wrenches_at(c, sdot, u, stage))
-            except NoWrenchesError:
-                wrenches.append(None)
-        return wrenches
+        """The wrenches (K, 6) at each sample (None where there are none), a list: see :meth:`wrenches_at`."""
+        sdot, u, stage = samples[2:]
+        if self.load_shares is not None:
+            return list(self._split_wrenches(coefficients.required_wrench(sdot, u), stage))
+        rows = self.problem.lpp_wrench_rows(coefficients)
+        if rows is None:
+            return [self._lpp_wrenches(c, sdot[k], u[k]) for k, c in enumerate(coefficients)]
+        z, found = least_internal_wrenches(rows, sdot ** 2, u, np.ones(sdot.size))
+        internal = np.concatenate([z, -z.sum(axis=1, keepdims=True)], axis=1)
+        F = coefficients.required_wrench(sdot, u)[:, None, :] / internal.shape[1] + internal
+        return [F[k] if found[k] else self._lpp_wrenches(coefficients[k], sdot[k], u[k]) for k in range(sdot.size)]
 
-    def _halvings(self, samples, coefficients, wrenches):
-        """Where the wrench trajectory needs a sample between two: the first sample's index (k,),
-        the samples at the middles in time (times, s, sdot, sddot, stage, each (k,)) and their
-        coefficients."""
+    def _halvings(self, samples, coefficients, wrenches, fresh):
+        """Where the wrench trajectory needs a sample between two neighbours of one stage, one of
+        them ``fresh`` (M,) (the others were seen before): the first sample's index (k,), the samples
+        at the middles in time (times, s, sdot, sddot, stage, each (k,)) and their coefficients."""
         times, _, sdot, u, stage = samples
-        pairs = np.flatnonzero((stage[1:] == stage[:-1]) & (np.diff(times) > 1e-12))
+        pairs = np.flatnonzero((stage[1:] == stage[:-1]) & (np.diff(times) > 1e-12) & (fresh[1:] | fresh[:-1]))
         pairs = pairs[[wrenches[k] is not None and wrenches[k + 1] is not None for k in pairs]]
         if not pairs.size:
             return pairs, None, None
@@ -271,12 +288,15 @@ class Plan:
         F = np.array([wrenches[k] for k in pairs]).reshape(pairs.size, -1, 6)
         F_next = np.array([wrenches[k + 1] for k in pairs]).reshape(F.shape)
         limits = self.problem.torque_limits
-        ratio = lambda c, sd, uu, W: (np.abs(c.arm_torques(sd, uu, W)) / limits).max(axis=1, initial=0.0)
-        ends = np.maximum(ratio(coefficients.take(pairs), sdot[pairs], u[pairs], F),
-                          ratio(coefficients.take(pairs + 1), sdot[pairs + 1], u[pairs], F_next))
-        over = ratio(added_coefficients, added[2], added[3], 0.5 * (F + F_next)) > \
-            np.maximum(ends, 1.0) + SAMPLE_TOLERANCE
-        return pairs[over], tuple(part[over] for part in added), added_coefficients.take(np.flatnonzero(over))
+        scaled = lambda c, sd, uu, W: c.arm_torques(sd, uu, W) / limits
+        start = scaled(coefficients.take(pairs), sdot[pairs], u[pairs], F)
+        end = scaled(coefficients.take(pairs + 1), sdot[pairs + 1], u[pairs], F_next)
+        largest = lambda ratios: np.abs(ratios).max(axis=1, initial=0.0)
+        passing = largest(scaled(added_coefficients, added[2], added[3], 0.5 * (F + F_next))) > \
+            np.maximum(np.maximum(largest(start), largest(end)), 1.0) + SAMPLE_TOLERANCE
+        steep = largest(end - start) > TORQUE_RESOLUTION
+        needed = passing | steep
+        return pairs[needed], tuple(part[needed] for part in added), added_coefficients.take(np.flatnonzero(needed))
 
     def unreadable_stages(self):
         """The stages (N,) at whose samples no wrenches within the force constraints move the
@@ -301,34 +321,45 @@ class Plan:
                 stage)
 
     def wrenches_at(self, coefficients, sdot, sddot, stage):
-        """End-effector wrenches (K, 6) of the plan at a sample of ``stage``.
+        """End-effector wrenches (K, 6) of the plan at a sample of ``stage`` (one point's
+        coefficients, sdot and sddot in 1/s and 1/s^2).
 
         Split methods: F_i = alpha_i P + eps_i (eq. 29).
         LPP: F_i = P / K + W_i, with W_i = F_i - mean_j F_j of the admissible wrenches at
-        the sample of least sum_i |W_i|^2 (:class:`~cmms_drake.lpp.LeastInternalProgram`:
-        unique, so torques and wrenches are continuous where sddot is, and the object is
-        not squeezed harder than the limits require). Where the sample
-        needs more than the limits (between gridpoints, within the planner's
-        ``torque_tolerance``), the wrenches that pass them least
-        (:class:`~cmms_drake.lpp.TorqueRatioProgram`).
-        """
-        P = coefficients.required_wrench(sdot, sddot)
-        if self.load_shares is not None:
-            return self._split_wrenches(P, stage)
-        with self.problem.lock:
-            return self._lpp_wrenches(coefficients, sdot, sddot, P)
+        the sample of least sum_i |W_i|^2: unique, so torques and wrenches are continuous
+        where sddot is, and the object is not squeezed harder than the limits require
+        (rigid contact: :mod:`~cmms_drake.least_internal`, compiled; soft contact, or where
+        it finds none: the same QP, :class:`~cmms_drake.lpp.LeastInternalProgram`). Where
+        the sample needs more than the limits (between gridpoints, within the planner's
+        ``torque_tolerance``), the same choice among the wrenches that pass them
+        least: within their least ratio (:class:`~cmms_drake.lpp.TorqueRatioProgram`)
+        times 1 + RATIO_SLACK (an LP's vertex would jump between samples).
 
-    def _lpp_wrenches(self, coefficients, sdot, sddot, P):
-        F = self.problem.least_internal_program().wrenches(coefficients, sdot ** 2, sddot)
+        Raises:
+            NoWrenchesError: no wrenches within the force constraints move the object so.
+        """
+        one = CoefficientSeries.of([coefficients], coefficients.slices)
+        with self.problem.lock:
+            F = self._wrenches_at_samples(one, (None, None, np.array([sdot]), np.array([sddot]), np.array([stage])))[0]
+        if F is None:
+            raise NoWrenchesError(f"no wrenches within the force limits move the object as planned "
+                                  f"at s = {coefficients.s:.6g}")
+        return F
+
+    def _lpp_wrenches(self, coefficients, sdot, sddot):
+        """:meth:`wrenches_at` for LPP through the QP and LP of :mod:`~cmms_drake.lpp`, None where
+        there are none."""
+        least_internal = self.problem.least_internal_program()
+        F = least_internal.wrenches(coefficients, sdot ** 2, sddot)
         if F is None:
             found = self.problem.torque_ratio_program().ratio(coefficients, sdot ** 2, sddot)
             if found is None:
-                raise NoWrenchesError(f"no wrenches within the force limits move the object as planned "
-                                      f"at s = {coefficients.s:.6g}")
-            F = found[2]
+                return None
+            F = least_internal.wrenches(coefficients, sdot ** 2, sddot, found[0] * (1.0 + RATIO_SLACK))
+            F = found[2] if F is None else F
         if self.system.contact != "rigid":
             return F  # point contacts: forces at the grasps, held to B F = P by the LP itself
-        return P / len(F) + (F - F.mean(axis=0))
+        return coefficients.required_wrench(sdot, sddot) / len(F) + (F - F.mean(axis=0))
 
     @property
     def torque_samples(self):

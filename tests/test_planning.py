@@ -9,6 +9,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from cmms_drake import CmmsError, InfeasibleError
 from cmms_drake.errors import check_count
 from cmms_drake.planning import plan
+from cmms_drake.trajectories import TORQUE_RESOLUTION
 from cmms_drake.verification import check_plan
 from conftest import plan_for, problem_for
 
@@ -55,6 +56,19 @@ def test_internal_force_limits_hold_along_the_lpp_plan():
         for arm in range(2):
             resolved = frame @ F[arm]
             assert abs(resolved[1]) <= normal * (1 + 1e-6) and abs(resolved[5]) <= moment * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_lpp_torques_are_continuous_within_each_stage(case):
+    """The least internal wrench is unique and continuous where sddot is (an LP's vertex
+    jumps between samples: in 5.2 joint 3 went between +-10 N m): neighbouring samples of a
+    stage are at most TORQUE_RESOLUTION of a limit apart. The plan halves them up to 8 times
+    where they are further apart, which resolves a steep turn but not a jump."""
+    result = plan_for(case, "lpp")
+    _, torques, stage = result.torque_samples
+    inside = stage[1:] == stage[:-1]
+    steps = np.abs(np.diff(torques / result.problem.torque_limits, axis=0))[inside]
+    assert steps.max() <= TORQUE_RESOLUTION  # (J_i^T is one-to-one here: the wrenches too)
 
 
 def test_plan_fields_and_trajectories():

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import cmms_drake
-from cmms_drake import CmmsError, UnreachableError
+from cmms_drake import CmmsError, UnreachableError, trajectories
 from cmms_drake.planning import plan
 from cmms_drake.verification import check_plan
 from paths import Line
@@ -221,10 +221,12 @@ def test_where_old_plans_lpp_does_not_call_the_path_infeasible():
         assert lpp.traversal_time <= old.traversal_time * (1 + 1e-6)
 
 
-def test_wrench_samples_are_added_where_the_dynamics_curve_between_them():
+def test_wrench_samples_are_added_where_the_dynamics_curve_between_them(monkeypatch):
     """Ending near full stretch, the arms' terms curve within milliseconds: wrenches linear
     between the plan's own samples passed the torque limits by 1.8 % there (check_plan), so the
-    plan adds samples there until they stay within them."""
+    plan adds samples there until they stay within them (and not for the torques' resolution,
+    which is left out here)."""
+    monkeypatch.setattr(trajectories, "TORQUE_RESOLUTION", np.inf)
     system = cmms_drake.paper_scenario("5.1")
     result = plan(system, "lpp", "reachability", 10, path=Line([0.35, 1.0], [1.5810252965930788, 1.4327836997153471]))
     (times, *_), _, _ = result._sample_wrenches
