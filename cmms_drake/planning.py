@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from cmms_drake import old, simplex
-from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha
+from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha, cmms_problem
 from cmms_drake.system import as_system
 from cmms_drake.dynamics import check_speed
 from cmms_drake.errors import (CmmsError, DiscretizationError, InfeasibleError, SwitchingError, check_count,
@@ -107,7 +107,8 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
         path: a :class:`~cmms_drake.pose_path.PosePath` or planar
             :class:`~cmms_drake.path.ObjectPath` (default: the system's path).
         problem: a :class:`~cmms_drake.bounds.CmmsProblem` to reuse (its system
-            must be ``scenario``'s).
+            must be ``scenario``'s). Default: the problem prepared for ``scenario``
+            by an earlier call (the last 8 systems' are kept), or a new one.
         torque_tolerance: how far (relative, default 1e-2) the torques, joint
             speeds and joint accelerations of the planned motion may pass their
             limits between gridpoints, where the stages do not constrain them.
@@ -215,10 +216,13 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
 
 
 def _problem(scenario, system, options):
-    """The given ``problem`` (for ``scenario``'s system, without ``path``), or a new one."""
+    """The given ``problem`` (for ``scenario``'s system, without ``path``); with ``path``, a new
+    one; else the one prepared for ``scenario`` before (:func:`~cmms_drake.bounds.cmms_problem`:
+    systems and scenarios are immutable)."""
     problem = options.get("problem")
     if problem is None:
-        return CmmsProblem(scenario, options.get("path"))
+        path = options.get("path")
+        return cmms_problem(scenario) if path is None else CmmsProblem(scenario, path)
     if not isinstance(problem, CmmsProblem):
         raise CmmsError(f"problem must be a cmms_drake.CmmsProblem, got {type(problem).__name__}")
     if problem.system is not system and problem.scenario != scenario:

@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 from pydrake.trajectories import PiecewisePolynomial
 
-from cmms_drake import CmmsError, InfeasibleError
+from cmms_drake import CmmsError, InfeasibleError, paper_scenario
 from cmms_drake.errors import check_count
 from cmms_drake.planning import plan
 from cmms_drake.trajectories import TORQUE_RESOLUTION
 from cmms_drake.verification import check_plan
 from conftest import plan_for, problem_for
+from paths import Line
 
 CASES = ["5.1", "5.2", "5.3"]
 #: Recomputed torques may pass the limits by this much (relative): interpolation holds the
@@ -69,6 +70,16 @@ def test_lpp_torques_are_continuous_within_each_stage(case):
     inside = stage[1:] == stage[:-1]
     steps = np.abs(np.diff(torques / result.problem.torque_limits, axis=0))[inside]
     assert steps.max() <= TORQUE_RESOLUTION  # (J_i^T is one-to-one here: the wrenches too)
+
+
+def test_a_scenario_is_prepared_once():
+    """plan() reuses the problem it prepared for an equal scenario (immutable), not for a given path."""
+    first = plan(paper_scenario("5.3", object_mass=1.9), "old", num_gridpoints=20)
+    again = plan(paper_scenario("5.3", object_mass=1.9), "lpp", num_gridpoints=20)
+    assert again.problem is first.problem
+    other = plan(first.scenario, "lpp", num_gridpoints=20, path=Line([0.35, 1.0], [0.6, 1.2]))
+    assert other.problem is not first.problem
+    assert plan(paper_scenario("5.3", object_mass=2.1), "lpp", num_gridpoints=20).problem is not first.problem
 
 
 def test_plan_fields_and_trajectories():
