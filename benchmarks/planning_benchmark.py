@@ -100,9 +100,9 @@ def new_scenarios(repeats, N=100):
     """plan() of a scenario seen for the first time (its problem built inside the call) against
     plan() with the problem cached, per method."""
     grid = np.linspace(0.0, 1.0, N)
+    masses = iter(np.linspace(1.5, 2.5, 1000))  # a new scenario each call, for both: nothing cached
     for method in ("lpp", "old"):
         cached = CmmsProblem(paper_scenario("5.1"))
-        masses = iter(np.linspace(1.5, 2.5, 1000))  # a new scenario each call: nothing cached
         warm, cold = median_times([
             lambda: plan(cached.scenario, method, gridpoints=grid, problem=cached),
             lambda: plan(paper_scenario("5.1", object_mass=float(next(masses))), method, gridpoints=grid)], repeats)

@@ -56,6 +56,10 @@ class _StageSequence(Sequence):
     def __len__(self):
         return len(self._stages)
 
+    def u_bounds(self, i, x, sides=(-1, +1)):
+        """Stage i's ``u_bounds`` at sdot^2 = x, any next range (a sequence may answer it faster)."""
+        return self[i].u_bounds(x, sides=sides)
+
     def __getitem__(self, i):
         if isinstance(i, slice):
             return [self[k] for k in range(*i.indices(len(self)))]
@@ -364,13 +368,7 @@ class PolygonStage:
     def u_bounds(self, x, next_range=None, sides=(-1, +1)):
         """The extreme sddot at sdot^2 = x reaching ``next_range`` (both sides come at once)."""
         low_next, high_next = (-np.inf, np.inf) if next_range is None else next_range
-        found, low, high = polygons.reaching_interval(self.lines, self.vertices, self.count, self.delta, float(x),
-                                                      float(low_next), float(high_next))
-        if not found:
-            return None
-        unbounded = 0.999 * polygons.U_BOX
-        return StageStep(-np.inf if low <= -unbounded else low, np.inf if high >= unbounded else high,
-                         None, None)
+        return _polygon_step(self.lines, self.vertices, self.count, self.delta, x, low_next, high_next)
 
     def feasible(self, x, next_range=None):
         return x >= 0.0 and self.u_bounds(x, next_range) is not None
@@ -393,6 +391,16 @@ class PolygonStage:
         return self._explain().reason()
 
 
+def _polygon_step(lines, vertices, count, delta, x, low_next, high_next):
+    """:meth:`PolygonStage.u_bounds` of a stage's polygon: a StageStep, or None."""
+    found, low, high = polygons.reaching_interval(lines, vertices, count, delta, float(x), float(low_next),
+                                                  float(high_next))
+    if not found:
+        return None
+    unbounded = 0.999 * polygons.U_BOX
+    return StageStep(-np.inf if low <= -unbounded else low, np.inf if high >= unbounded else high, None, None)
+
+
 class PolygonStages(_StageSequence):
     """The :class:`PolygonStage` of each gridpoint, held as arrays: a stage object is made when
     it is asked for, and TOPP-RA's passes run over all stages in compiled code
@@ -405,6 +413,9 @@ class PolygonStages(_StageSequence):
         explain: ``explain(i)`` returns the :class:`LppStage` of stage i (for its ``reason``).
     """
 
+    #: No stage has a load split (LPP's split is its wrenches): ``split_at`` is None for all.
+    split_free = True
+
     def __init__(self, lines, vertices, counts, deltas, explain):
         super().__init__(counts.size)
         self.lines, self.vertices, self.counts, self.deltas = lines, vertices, counts, deltas
@@ -412,6 +423,10 @@ class PolygonStages(_StageSequence):
 
     def _stage(self, i):
         return PolygonStage(self.lines[i], self.vertices[i], self.counts[i], self.deltas[i], lambda: self._explain(i))
+
+    def u_bounds(self, i, x, sides=(-1, +1)):
+        """``self[i].u_bounds(x)``, without making the stage object (the switching integrator's step)."""
+        return _polygon_step(self.lines[i], self.vertices[i], self.counts[i], self.deltas[i], x, -np.inf, np.inf)
 
     def backward_pass(self, x_end):
         """K (N + 1, 2) and the stage where the pass ends (-1: none), as

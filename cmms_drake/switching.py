@@ -36,6 +36,8 @@ class _Integrator:
         self.stages, self.s = stages, np.asarray(gridpoints, dtype=float).tolist()  # floats: the loops are Python's
         self.steps = 0
         self._mvc = {}
+        # a stage sequence may answer a stage's u_bounds itself, without making the stage
+        self.u_bounds = getattr(stages, "u_bounds", lambda i, x, sides=(-1, +1): stages[i].u_bounds(x, sides=sides))
 
     def mvc(self, i):
         if i not in self._mvc:
@@ -45,14 +47,14 @@ class _Integrator:
 
     def bound(self, i, x, side):
         """sddot_max (side +1) or sddot_min (side -1) at gridpoint i and sdot^2 = x, None if inadmissible."""
-        step = self.stages[i].u_bounds(max(x, 0.0), sides=(side,))
+        step = self.u_bounds(i, max(x, 0.0), (side,))
         if step is None:
             return None
         return step.u_max if side > 0 else step.u_min
 
     def admits(self, i, x, u):
         """Whether sddot ``u`` is admissible at gridpoint i and sdot^2 = x (strictly)."""
-        step = self.stages[i].u_bounds(max(x, 0.0))
+        step = self.u_bounds(i, max(x, 0.0))
         return step is not None and step.u_min <= u <= step.u_max
 
     def slide(self, i, x, direction):
@@ -160,7 +162,7 @@ def _check_junctions(integrator, x, u, source):
     """
     s = integrator.s
     for i in np.flatnonzero(source[1:] != source[:-1]):
-        ends = [integrator.stages[j].u_bounds(max(x[j], 0.0)) for j in (i, i + 1)]
+        ends = [integrator.u_bounds(j, max(x[j], 0.0)) for j in (i, i + 1)]
         if None not in ends:
             low, high = min(e.u_min for e in ends), max(e.u_max for e in ends)
             slack = _JUNCTION_SLACK * (high - low) + 1e-9
@@ -238,4 +240,6 @@ def switching_integration(stages, gridpoints, x_start=0.0, x_end=0.0):
 
 def _alphas(stages, x, u):
     """The split per stage at (x_i, u_i) for split stages (see :func:`stage_splits`), else None."""
+    if getattr(stages, "split_free", False):
+        return None  # (without making every stage to ask it)
     return stage_splits([stage.split_at(max(xi, 0.0), ui) for stage, xi, ui in zip(stages, x, u)])
