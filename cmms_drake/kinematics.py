@@ -53,14 +53,15 @@ def grasp_task(point, offset, tip_angle):
         (x, dx, ddx), each shape (m, 3): position (m) and angle (rad) of the tip.
     """
     c, s = np.cos(point.theta), np.sin(point.theta)
-    r = np.stack([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]], axis=-1)
+    r = np.empty((c.size, 2))
+    r[:, 0], r[:, 1] = c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]
     turned = r @ _TURN.T
     dtheta, ddtheta = point.dtheta[:, None], point.ddtheta[:, None]
-    g = point.p + r
-    dg = point.dp + dtheta * turned
-    ddg = point.ddp + ddtheta * turned - dtheta ** 2 * r
-    return (np.column_stack([g, tip_angle + point.theta]), np.column_stack([dg, point.dtheta]),
-            np.column_stack([ddg, point.ddtheta]))
+    x, dx, ddx = np.empty((c.size, 3)), np.empty((c.size, 3)), np.empty((c.size, 3))
+    x[:, :2], x[:, 2] = point.p + r, tip_angle + point.theta
+    dx[:, :2], dx[:, 2] = point.dp + dtheta * turned, point.dtheta
+    ddx[:, :2], ddx[:, 2] = point.ddp + ddtheta * turned - dtheta ** 2 * r, point.ddtheta
+    return x, dx, ddx
 
 
 def inverse_kinematics(geometry, elbow_sign, x, dx, ddx, s, arm):
@@ -123,7 +124,7 @@ def _planar_ik(lengths, elbow_sign, x, dx, ddx, wrist, cosines, singular_sin):
     for k in range(m):
         if not abs(cosines[k]) <= 1.0:
             return q, dq, ddq, _OUT_OF_REACH, k
-    J, rhs = np.empty((3, 3)), np.empty(3)
+    J, rhs, M = np.empty((3, 3)), np.empty(3), np.empty((3, 4))
     for k in range(m):
         q2 = elbow_sign * np.arccos(cosines[k])
         q[k, 1] = q2
@@ -137,23 +138,29 @@ def _planar_ik(lengths, elbow_sign, x, dx, ddx, wrist, cosines, singular_sin):
         J[0, 0], J[0, 1], J[0, 2] = -(s3 + s2 + s1), -(s3 + s2), -s3  # column j sums the links >= j
         J[1, 0], J[1, 1], J[1, 2] = c3 + c2 + c1, c3 + c2, c3
         J[2, 0], J[2, 1], J[2, 2] = 1.0, 1.0, 1.0
-        dq[k] = _solve3(J, dx[k])
+        _solve3(J, dx[k], M, dq[k])
         r1, r2, r3 = dq[k, 0] ** 2, (dq[k, 0] + dq[k, 1]) ** 2, (dq[k, 0] + dq[k, 1] + dq[k, 2]) ** 2
         rhs[0] = ddx[k, 0] + (c1 * r1 + c2 * r2 + c3 * r3)  # x'' - J' q'
         rhs[1] = ddx[k, 1] + (s1 * r1 + s2 * r2 + s3 * r3)
         rhs[2] = ddx[k, 2]
-        ddq[k] = _solve3(J, rhs)
+        _solve3(J, rhs, M, ddq[k])
     return q, dq, ddq, 0, -1
 
 
 @njit(cache=True, error_model="numpy")
-def _solve3(A, b):
-    """The solution (3,) of A y = b for a 3 x 3 A: Gaussian elimination with partial pivoting
-    (as LAPACK's gesv; np.linalg.solve inside a compiled loop allocates per call)."""
-    M = np.empty((3, 4))
-    M[:, :3], M[:, 3] = A, b
+def _solve3(A, b, M, y):
+    """y (3,) := the solution of A y = b for a 3 x 3 A: Gaussian elimination with partial pivoting
+    (as LAPACK's gesv), in the work array M (3, 4) (np.linalg.solve inside a compiled loop, or
+    any array made per call, allocates per point)."""
+    for row in range(3):
+        for j in range(3):
+            M[row, j] = A[row, j]
+        M[row, 3] = b[row]
     for col in range(3):
-        pivot = col + np.argmax(np.abs(M[col:, col]))
+        pivot = col  # the first of the largest |M[row, col]|, as np.argmax
+        for row in range(col + 1, 3):
+            if abs(M[row, col]) > abs(M[pivot, col]):
+                pivot = row
         if pivot != col:
             for j in range(4):
                 M[col, j], M[pivot, j] = M[pivot, j], M[col, j]
@@ -161,13 +168,11 @@ def _solve3(A, b):
             factor = M[row, col] / M[col, col]
             for j in range(col, 4):
                 M[row, j] -= factor * M[col, j]
-    y = np.empty(3)
     for row in range(2, -1, -1):
         total = M[row, 3]
         for j in range(row + 1, 3):
             total -= M[row, j] * y[j]
         y[row] = total / M[row, row]
-    return y
 
 
 class PlanarArmPath:

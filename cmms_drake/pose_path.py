@@ -147,12 +147,11 @@ class PlanarPosePath(PosePath):
         point = self.planar_points(s)
         theta = np.asarray(point.theta, dtype=float)
         c, n = np.cos(theta), np.sin(theta)
-        zero, one = np.zeros_like(theta), np.ones_like(theta)
-        # MakeYRotation(-theta): [[c, 0, -n], [0, 1, 0], [n, 0, c]].
-        R = np.stack([np.stack([c, zero, -n], -1), np.stack([zero, one, zero], -1),
-                      np.stack([n, zero, c], -1)], axis=1)
-        V = np.column_stack([np.asarray(point.dtheta)[:, None] * PLANE_NORMAL, plane_vector_to_world(point.dp)])
-        A = np.column_stack([np.asarray(point.ddtheta)[:, None] * PLANE_NORMAL, plane_vector_to_world(point.ddp)])
+        R = np.zeros((theta.size, 3, 3))  # MakeYRotation(-theta): [[c, 0, -n], [0, 1, 0], [n, 0, c]]
+        R[:, 0, 0], R[:, 0, 2], R[:, 1, 1], R[:, 2, 0], R[:, 2, 2] = c, -n, 1.0, n, c
+        V, A = np.empty((theta.size, 6)), np.empty((theta.size, 6))
+        V[:, :3], V[:, 3:] = np.asarray(point.dtheta)[:, None] * PLANE_NORMAL, plane_vector_to_world(point.dp)
+        A[:, :3], A[:, 3:] = np.asarray(point.ddtheta)[:, None] * PLANE_NORMAL, plane_vector_to_world(point.ddp)
         return PosePoint(R, plane_vector_to_world(point.p), V, A)
 
     def path_frames(self, points):
@@ -160,9 +159,11 @@ class PlanarPosePath(PosePath):
         norm = np.linalg.norm(dp, axis=1)
         if np.any(norm == 0.0):
             raise CmmsError("the path has no tangent where p'(s) = 0")
-        e_t = dp / norm[:, None]
-        e_n = np.column_stack([-e_t[:, 2], np.zeros(len(e_t)), e_t[:, 0]])
-        return np.stack([e_t, e_n, np.tile(PLANE_NORMAL, (len(e_t), 1))], axis=1)
+        frames = np.zeros((norm.size, 3, 3))  # rows e_t, e_n = (-e_t,z, 0, e_t,x), the plane's normal
+        frames[:, 0] = dp / norm[:, None]
+        frames[:, 1, 0], frames[:, 1, 2] = -frames[:, 0, 2], frames[:, 0, 0]
+        frames[:, 2] = PLANE_NORMAL
+        return frames
 
 
 class PiecewisePosePath(PosePath):

@@ -190,11 +190,10 @@ class Plan:
         ratios, joints = np.zeros((s.size, 3)), np.zeros((s.size, 3), dtype=int)
         points, index = np.unique(s, return_inverse=True)  # a stage's end is the next one's start
         unique = self.problem.dynamics.evaluate_many(points)
-        coefficients = unique.take(index)
         ratios[:, 0], joints[:, 0] = self._torque_ratios(unique, index, sdot, u, stage)
         if self.problem.kinematic_limits.bounded:
             limits = self.problem.kinematic_limits
-            for kind, excess in enumerate(kinematic_ratios(coefficients.dq, coefficients.ddq, sdot, u, limits), 1):
+            for kind, excess in enumerate(kinematic_ratios(unique.dq[index], unique.ddq[index], sdot, u, limits), 1):
                 joints[:, kind] = np.argmax(excess, axis=1)
                 ratios[:, kind] = excess[np.arange(s.size), joints[:, kind]]
         return s, ratios, joints, stage
@@ -203,9 +202,8 @@ class Plan:
         """max_j |tau_j| / limit_j and its joint at m samples (the CoefficientSeries of their
         points and the point of each sample, (m,); sdot, u and stage, each (m,)); LPP: the least
         over the admissible wrenches, inf where none exist."""
-        coefficients = unique.take(index)
         if self.load_shares is not None:
-            excess = np.abs(self._split_torques(coefficients, sdot, u, stage)) / self.problem.torque_limits
+            excess = np.abs(self._split_torques(unique.take(index), sdot, u, stage)) / self.problem.torque_limits
             joints = np.argmax(excess, axis=1)
             return excess[np.arange(sdot.size), joints], joints
         found = self.problem.lpp_circuits(unique)
@@ -214,7 +212,7 @@ class Plan:
             return ratios, np.maximum(joints, 0)
         program = self.problem.torque_ratio_program()
         ratios, joints = np.full(sdot.size, np.inf), np.zeros(sdot.size, dtype=int)
-        for k, c in enumerate(coefficients):
+        for k, c in enumerate(unique.take(index)):
             found = program.ratio(c, sdot[k] ** 2, u[k])
             if found is not None:
                 excess = np.abs(found[1]) / self.problem.torque_limits
