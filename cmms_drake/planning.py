@@ -117,7 +117,8 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
             both ends; densely in stages whose joint path bends within them);
             stages beyond the tolerance are halved and the path is planned
             again. None skips the check. The plan's wrench trajectory is linear
-            between its samples (ten a stage), so :func:`check_plan` can find it
+            between its samples (ten a stage, more where the torques turn fast or
+            would pass the limits between two), so :func:`check_plan` can find it
             past the limits by its interpolation error whatever the tolerance: up
             to about 3e-4 on grids of ten gridpoints, less on finer ones.
         max_refinements: how many times at most (default 4) the stages are halved.

@@ -240,7 +240,8 @@ class Plan:
         the coefficients there and the wrenches (K, 6) at each, None at samples where no wrenches
         within the force constraints move the object as planned: :attr:`_samples`, and more
         between two of them where the linear wrenches pass their torques (SAMPLE_TOLERANCE) or
-        where their torques differ by more than TORQUE_RESOLUTION."""
+        where their torques differ by more than TORQUE_RESOLUTION (where the middle has
+        wrenches within the force constraints: plan() checks :attr:`_samples` for them)."""
         samples = self._samples
         with self.problem.lock:
             coefficients = self.problem.dynamics.evaluate_many(samples[1])
@@ -248,10 +249,14 @@ class Plan:
             fresh = np.ones(samples[0].size, dtype=bool)
             for _ in range(MAX_SAMPLE_HALVINGS):
                 after, added, added_coefficients = self._halvings(samples, coefficients, wrenches, fresh)
-                if not after.size:
+                added_wrenches = self._wrenches_at_samples(added_coefficients, added) if after.size else []
+                keep = np.flatnonzero([F is not None for F in added_wrenches])  # (none: the neighbours' line)
+                if not keep.size:
                     break
+                after, added, added_coefficients = after[keep], tuple(part[keep] for part in added), \
+                    added_coefficients.take(keep)
                 order = np.argsort(np.concatenate([np.arange(samples[0].size), after + 0.5]), kind="stable")
-                joined = wrenches + self._wrenches_at_samples(added_coefficients, added)
+                joined = wrenches + [added_wrenches[k] for k in keep]
                 wrenches = [joined[k] for k in order]
                 fresh = np.concatenate([np.zeros(samples[0].size, dtype=bool), np.ones(after.size, dtype=bool)])[order]
                 samples = tuple(np.concatenate(parts)[order] for parts in zip(samples, added))
