@@ -424,6 +424,12 @@ class PolygonStages(_StageSequence):
     def _stage(self, i):
         return PolygonStage(self.lines[i], self.vertices[i], self.counts[i], self.deltas[i], lambda: self._explain(i))
 
+    def switching_meet(self, s, x_start, x_end):
+        """The switching integrator's first forward and backward curves until they cross, in
+        compiled code (:func:`~cmms_drake.polygons.switching_meet`)."""
+        return polygons.switching_meet(self.lines, self.vertices, self.counts, self.deltas, s, float(x_start),
+                                       float(x_end))
+
     def u_bounds(self, i, x, sides=(-1, +1)):
         """``self[i].u_bounds(x)``, without making the stage object (the switching integrator's step)."""
         return _polygon_step(self.lines[i], self.vertices[i], self.counts[i], self.deltas[i], x, -np.inf, np.inf)

@@ -120,6 +120,14 @@ def _meet(integrator, x_start, x_end, N):
         forward one if it ran into the MVC before meeting the backward curve.
     """
     forward, backward = _Stepper(integrator, 0, x_start, +1), _Stepper(integrator, N, x_end, -1)
+    compiled = getattr(integrator.stages, "switching_meet", None)
+    if compiled is not None:  # the same steps in the sequence's compiled code
+        points, state, steps = compiled(np.asarray(integrator.s), x_start, x_end)
+        integrator.steps += int(steps)
+        for stepper, found, (i, x, on_mvc) in zip((forward, backward), points, state):
+            stepper.points = {int(k): float(found[k]) for k in np.flatnonzero(~np.isnan(found))}
+            stepper.i, stepper.x, stepper.on_mvc = int(i), float(x), bool(on_mvc)
+        return forward, backward
     while forward.i < backward.i and (forward.advance() | (forward.i < backward.i and backward.advance())):
         pass
     if forward.on_mvc or backward.on_mvc:

@@ -6,9 +6,10 @@ from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from cmms_drake import CmmsProblem, paper_scenario, three_planar_arms
 from cmms_drake import circuits, polygons
-from cmms_drake.errors import InfeasibleError
+from cmms_drake.errors import CmmsError, InfeasibleError
 from cmms_drake.planning import build_stages, plan
 from cmms_drake.reachability import reachability
+from cmms_drake.switching import switching_integration
 from cmms_drake.stages import LppStage, PolygonStage
 from paths import TurningArc
 
@@ -88,6 +89,23 @@ def test_compiled_passes_equal_the_passes_over_each_stage(problem, discretizatio
         for field in ("x", "u", "controllable"):
             np.testing.assert_array_equal(getattr(fast, field), getattr(slow, field))
         assert fast.alpha is None and slow.alpha is None
+
+
+@pytest.mark.parametrize("N", [20, 61, 200])
+def test_compiled_switching_curves_equal_the_steps_over_each_stage(problem, N):
+    """The switching integrator's first curves in PolygonStages' compiled code against its
+    Python steps over the same stages one at a time: bit for bit, the same steps and failures."""
+    grid = np.linspace(0.0, 1.0, N)
+    stages = build_stages(problem, "lpp", grid, "collocation")
+    for x_start, x_end in ((0.0, 0.0), (0.5, 0.0), (0.2, 0.3), (0.0, 50.0)):
+        outcomes = []
+        for staged in (stages, list(stages)):
+            try:
+                profile, switches, steps = switching_integration(staged, grid, x_start, x_end)
+                outcomes.append((profile.x.tobytes(), profile.u.tobytes(), switches.tobytes(), steps))
+            except CmmsError as error:
+                outcomes.append(str(error))
+        assert outcomes[0] == outcomes[1]
 
 
 @pytest.mark.parametrize("integrator", ["reachability", "switching"])
