@@ -260,7 +260,9 @@ def _with_bounds(a0, a1, b0, b1, lower, upper, low, high):
         return a0, a1, b0, b1, lower, upper
     n = a0.size
     rows = np.zeros((6, n + 1))
-    rows[0, :n], rows[1, :n], rows[2, :n], rows[3, :n], rows[4, :n], rows[5, :n] = a0, a1, b0, b1, lower, upper
+    for r in range(n):  # (element by element: an array assignment compiles numba's broadcasting)
+        rows[0, r], rows[1, r], rows[2, r], rows[3, r], rows[4, r], rows[5, r] = a0[r], a1[r], b0[r], b1[r], \
+            lower[r], upper[r]
     rows[0, n], rows[4, n], rows[5, n] = 1.0, low, high
     return rows[0], rows[1], rows[2], rows[3], rows[4], rows[5]
 

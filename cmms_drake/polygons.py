@@ -26,6 +26,21 @@ _ALL = ((0.0, 0.0, 0.0, 0.0), np.int64(0))
 
 
 @njit(cache=True, error_model="numpy")
+def _copy_row(dst, i, src, k):
+    """dst[i] = src[k], element by element (an array assignment compiles numba's broadcasting,
+    and its error message's string formatting: seconds of the first compile)."""
+    for j in range(src.shape[1]):
+        dst[i, j] = src[k, j]
+
+
+@njit(cache=True, error_model="numpy")
+def _copy_rows(dst, src, count):
+    """dst[:count] = src[:count] (see :func:`_copy_row`)."""
+    for k in range(count):
+        _copy_row(dst, k, src, k)
+
+
+@njit(cache=True, error_model="numpy")
 def _crossing(lines, verts, distance, k, nxt, a, b, c):
     """Where edge k (on line k, from vertex k to vertex ``nxt``) crosses the line a u + b x = c:
     the two lines' meeting point or, where they are parallel, the point the vertices' distances
@@ -65,15 +80,15 @@ def _cut(lines, verts, count, a, b, c, out_lines, out_verts, distance):
     for k in range(count):
         nxt = (k + 1) % count
         if distance[k] <= 0.0:
-            out_lines[m] = lines[k]
-            out_verts[m] = verts[k]
+            _copy_row(out_lines, m, lines, k)
+            _copy_row(out_verts, m, verts, k)
             m += 1
             if distance[nxt] > 0.0:  # the edge k leaves: the cut line follows it
                 out_lines[m, 0], out_lines[m, 1], out_lines[m, 2] = a, b, c
                 out_verts[m, 0], out_verts[m, 1] = _crossing(lines, verts, distance, k, nxt, a, b, c)
                 m += 1
         elif distance[nxt] <= 0.0:  # the edge k enters: it starts on the cut line
-            out_lines[m] = lines[k]
+            _copy_row(out_lines, m, lines, k)
             out_verts[m, 0], out_verts[m, 1] = _crossing(lines, verts, distance, k, nxt, a, b, c)
             m += 1
     return m
@@ -115,8 +130,8 @@ def _cut_all(lines, verts, count, planes, rows, shear, scratch_lines, scratch_ve
         if m == -1:
             continue
         count = m
-        lines[:count] = scratch_lines[:count]
-        verts[:count] = scratch_verts[:count]
+        _copy_rows(lines, scratch_lines, count)
+        _copy_rows(verts, scratch_verts, count)
         if count == 0:
             break
         u_low, u_high, x_low, x_high = _bounding_box(verts, count)
@@ -171,7 +186,8 @@ def stage_polygons(lines, verts, counts, deltas):
     scratch_lines, scratch_verts, distance = np.empty((capacity, 3)), np.empty((capacity, 2)), np.empty(capacity)
     for i in range(m):
         count = counts[i]
-        out_lines[i, :count], out_verts[i, :count] = lines[i, :count], verts[i, :count]
+        _copy_rows(out_lines[i], lines[i], count)
+        _copy_rows(out_verts[i], verts[i], count)
         if i < m - 1 and count > 0:
             count = _cut_all(out_lines[i], out_verts[i], count, lines[i + 1], counts[i + 1],
                              2.0 * deltas[i], scratch_lines, scratch_verts, distance, *_ALL) if counts[i + 1] > 0 else 0
@@ -197,9 +213,10 @@ def _work_space(capacity):
 def _x_extent(lines, verts, count, delta, low, high, work):
     """:func:`x_extent` in the work space ``work`` (:func:`_work_space`)."""
     work_lines, work_verts, scratch_lines, scratch_verts, distance, band = work
-    work_lines[:count], work_verts[:count] = lines[:count], verts[:count]
-    band[:, :2] = 0.0
-    band[:, 2] = 1.0  # 0 u + 0 x <= 1 where that side is open
+    _copy_rows(work_lines, lines, count)
+    _copy_rows(work_verts, verts, count)
+    for side in range(2):  # 0 u + 0 x <= 1 where that side is open
+        band[side, 0], band[side, 1], band[side, 2] = 0.0, 0.0, 1.0
     if np.isfinite(high):
         band[0, 0], band[0, 1], band[0, 2] = 2.0 * delta, 1.0, high
     if np.isfinite(low):
@@ -208,7 +225,8 @@ def _x_extent(lines, verts, count, delta, low, high, work):
                      *_ALL)
     if count == 0:
         return False, 0.0, 0.0
-    return True, work_verts[:count, 1].min(), work_verts[:count, 1].max()
+    box = _bounding_box(work_verts, count)
+    return True, box[2], box[3]
 
 
 @njit(cache=True, error_model="numpy")
@@ -217,7 +235,7 @@ def u_interval(lines, verts, count, x):
     is taken at the extent)."""
     if count == 0:
         return False, 0.0, 0.0
-    x_low, x_high = verts[:count, 1].min(), verts[:count, 1].max()
+    _, _, x_low, x_high = _bounding_box(verts, count)
     slack = 1e-12 * max(1.0, abs(x_high))
     if x > x_high + slack or x < x_low - slack:
         return False, 0.0, 0.0
@@ -320,7 +338,7 @@ def _slide(lines, verts, counts, deltas, s, i, x, d):
     """_Integrator.slide: the MVC's sdot^2 at gridpoint i + d if the step onto it is admissible at
     both ends, else NaN."""
     j = i + d
-    target = verts[j, :counts[j], 1].max() if counts[j] else -np.inf
+    target = _bounding_box(verts[j], counts[j])[3] if counts[j] else -np.inf
     if not np.isfinite(target):
         return np.nan
     u = (target - x) / (2.0 * (s[j] - s[i]))
