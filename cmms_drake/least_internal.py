@@ -21,7 +21,7 @@ import functools
 import numpy as np
 from numba import njit
 
-#: A constraint, scaled to a unit normal in y, may be violated by this share of the largest bound.
+#: A constraint, scaled to a unit normal in y, may be violated by this share of 1 + |its bound|.
 FEASIBILITY_TOLERANCE = 1e-11
 #: A unit normal within this distance of the span of the active ones depends on them.
 DEPENDENCE_TOLERANCE = 1e-9
@@ -53,6 +53,7 @@ def least_internal_wrenches(rows, x, u, ratio):
     norms = np.linalg.norm(normals, axis=2)
     unit = np.where(norms > 0.0, 1.0 / np.where(norms > 0.0, norms, 1.0), 1.0)
     y, found = _solve_all(normals * unit[..., None], bounds * unit)
+    found &= ~(np.isnan(bounds).any(axis=1) | np.isnan(normals).any(axis=(1, 2)))  # (NaN rows hold nothing)
     return (y @ inverse.T).reshape(m, -1, 6), found
 
 
@@ -88,20 +89,17 @@ def _solve(A, b, y, work):
     multipliers, the Gram-Schmidt factors E and R of its normals, and the vectors z, c, r."""
     rows, d = A.shape
     active, multipliers, E, R, z, c, r = work
-    largest = 0.0
-    for j in range(rows):
-        if np.isfinite(b[j]):
-            largest = max(largest, abs(b[j]))
-    tolerance = FEASIBILITY_TOLERANCE * (1.0 + largest)
     q = 0
     for _ in range(4 * (rows + d)):
-        p, least = -1, -tolerance
+        p, worst = -1, 1.0  # the most violated row not active, by its violation over its tolerance
         for j in range(rows):
-            slack = _dot(A[j], y) - b[j]
-            if slack < least:
-                p, least = j, slack
+            if b[j] == np.inf:
+                return False
+            excess = (b[j] - _dot(A[j], y)) / (FEASIBILITY_TOLERANCE * (1.0 + abs(b[j])))  # (-inf: NaN, absent)
+            if excess > worst and not _is_active(active, q, j):
+                p, worst = j, excess
         if p < 0:
-            return True  # (NaN slacks are never below)
+            return True
         added = 0.0  # the multiplier of p
         while True:
             _factor(A, active, q, E, R)
@@ -119,7 +117,7 @@ def _solve(A, b, y, work):
             for i in range(d if t_full < np.inf else 0):
                 y[i] += t * z[i]
             for j in range(q):
-                multipliers[j] -= t * r[j]
+                multipliers[j] = max(multipliers[j] - t * r[j], 0.0)  # (>= 0 also after rounding)
             added += t
             if t_full <= t_drop:
                 active[q], multipliers[q] = p, added
@@ -128,6 +126,15 @@ def _solve(A, b, y, work):
             for j in range(drop, q - 1):
                 active[j], multipliers[j] = active[j + 1], multipliers[j + 1]
             q -= 1
+    return False
+
+
+@njit(cache=True, error_model="numpy")
+def _is_active(active, q, j):
+    """Whether row j is among the first q of ``active``."""
+    for k in range(q):
+        if active[k] == j:
+            return True
     return False
 
 

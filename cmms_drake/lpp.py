@@ -261,9 +261,11 @@ class LppProblem:
         relaxed = np.full(self._limits.size, _RELAXED_TORQUE)
         for block in self._blocks:
             block.torque_box.evaluator().set_bounds(-relaxed, relaxed)
-        status, _ = self.extreme("u", +1)
-        for block in self._blocks:
-            block.torque_box.evaluator().set_bounds(-self._limits, self._limits)
+        try:
+            status, _ = self.extreme("u", +1)
+        finally:  # (a problem is kept for later plans: its limits must come back whatever happens)
+            for block in self._blocks:
+                block.torque_box.evaluator().set_bounds(-self._limits, self._limits)
         if status == SolutionResult.kSolutionFound:
             return "the joint torque limits admit no path acceleration"
         if self._blocks[0].kinematic is not None:

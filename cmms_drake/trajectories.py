@@ -358,7 +358,7 @@ class Plan:
             found = self.problem.torque_ratio_program().ratio(coefficients, sdot ** 2, sddot)
             if found is None:
                 return None
-            F = least_internal.wrenches(coefficients, sdot ** 2, sddot, found[0] * (1.0 + RATIO_SLACK))
+            F = least_internal.wrenches(coefficients, sdot ** 2, sddot, max(found[0], 1.0) * (1.0 + RATIO_SLACK))
             F = found[2] if F is None else F
         if self.system.contact != "rigid":
             return F  # point contacts: forces at the grasps, held to B F = P by the LP itself

@@ -72,3 +72,19 @@ def test_no_wrenches_when_the_limits_are_far_too_small():
     coefficients = problem.dynamics.evaluate_many(np.linspace(0.0, 1.0, 5))
     _, found = least_internal_wrenches(problem.lpp_wrench_rows(coefficients), np.zeros(5), np.zeros(5), np.ones(5))
     assert not found.any()
+
+
+def test_each_constraint_holds_to_its_own_scale():
+    """min |y|^2 / 2 with y >= (1, 1e-4, -1e8): a far-off bound must not loosen the others."""
+    from cmms_drake.least_internal import _solve_all
+    y, found = _solve_all(np.eye(3)[None], np.array([[1.0, 1e-4, -1e8]]))
+    assert found[0]
+    np.testing.assert_allclose(y[0], [1.0, 1e-4, 0.0], rtol=1e-12, atol=1e-300)
+
+
+def test_non_finite_motions_have_no_wrenches():
+    problem = CmmsProblem(paper_scenario("5.1"))
+    coefficients = problem.dynamics.evaluate_many(np.linspace(0.0, 1.0, 3))
+    _, found = least_internal_wrenches(problem.lpp_wrench_rows(coefficients), np.array([0.1, np.nan, 0.1]),
+                                       np.array([0.0, 0.0, np.nan]), np.ones(3))
+    np.testing.assert_array_equal(found, [True, False, False])
