@@ -260,7 +260,7 @@ class PathDynamics:
             return GivenArmPath(arm.joint_path, self.plant, self.model.arms[k], self.model.tips[k], arm.grasp,
                                 self.pose_path, arm.label(k))
         if arm.planar_elbow_sign is not None and isinstance(self.pose_path.path, PlanarPosePath):
-            return PlanarArmPath(self.pose_path.path, self.model.arm_geometry(k), arm.grasp, arm.planar_elbow_sign,
+            return PlanarArmPath.made(self.pose_path.path, self.model.arm_geometry(k), arm.grasp, arm.planar_elbow_sign,
                                  arm.label(k))
         return ContinuationJointPath(self.plant, self.model.arms[k], self.model.tips[k], arm.grasp,
                                      self.pose_path, arm.nominal_positions, arm.label(k))

@@ -7,6 +7,8 @@ kinematics with the scenario's elbow sign gives q, and the task Jacobian gives
 q' and q'' analytically (no finite differences).
 """
 
+import collections
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -199,6 +201,15 @@ class PlanarArmPath:
     #: Its whole path is checked when it is made (reach and singularities, between samples too).
     CHECKED_WHEN_MADE = True
 
+    @classmethod
+    def made(cls, path, geometry, grasp, elbow_sign, arm):
+        """The arm path of these arguments, made once for the same planar path object
+        (``path.planar``) and equal others (the last 64): its checks are most of its cost, and
+        a sweep over payloads or limits asks for the same one each time. Arm paths are immutable."""
+        key = (path.planar, tuple(np.asarray(geometry.base, dtype=float)), tuple(np.asarray(geometry.lengths, dtype=float)),
+               tuple(grasp.GetAsMatrix4().ravel()), float(elbow_sign), arm)
+        return _made(cls, key, lambda: cls(path, geometry, grasp, elbow_sign, arm))
+
     def __init__(self, path, geometry, grasp, elbow_sign, arm):
         self.path, self.geometry, self.elbow_sign, self.arm = path, geometry, elbow_sign, arm
         self.offset, self.tip_angle = planar_grasp(grasp, arm)
@@ -240,6 +251,24 @@ class PlanarArmPath:
                 raise UnreachableError(
                     f"{self.arm} {why} at s = {s:.6g} (sin^2 q2 = {value:.3g}; the planner needs |sin q2| >= "
                     f"{SINGULAR_SIN_Q2:g}; its elbow branch is fixed by planar_elbow_sign)")
+
+
+_MADE = collections.OrderedDict()
+_MADE_LOCK = threading.Lock()
+
+
+def _made(cls, key, make):
+    """The object made by ``make()`` for ``key`` (hashable), the last 64 kept (a failure is not)."""
+    with _MADE_LOCK:
+        if (cls, key) in _MADE:
+            _MADE.move_to_end((cls, key))
+            return _MADE[cls, key]
+    made = make()  # (outside the lock: two threads may both make it, and keep the first)
+    with _MADE_LOCK:
+        made = _MADE.setdefault((cls, key), made)
+        while len(_MADE) > 64:
+            _MADE.popitem(last=False)
+    return made
 
 
 def elbow_cosine(geometry, x):

@@ -93,6 +93,13 @@ BAR_COLOR = (0.85, 0.2, 0.2, 1.0)
 
 
 @functools.lru_cache(maxsize=64)
+def _straight_line(start, end):
+    """The StraightLinePath of the paper's bar, one object for equal ends (paths are immutable:
+    the arms' joint paths along it are then made once, see PlanarArmPath.made)."""
+    return StraightLinePath(start, end)
+
+
+@functools.lru_cache(maxsize=64)
 def _system(scenario):
     """Two planar 3R arms at the scenario's bases, their tips holding the bar's ends."""
     half = 0.5 * scenario.grasp_separation
@@ -112,7 +119,7 @@ def _system(scenario):
         raise CmmsError(f"the bar of {scenario.object_mass:g} kg, {d:g} x {t:g} x {t:g} m has no finite, "
                         "valid inertia: check object_mass, grasp_separation and object_thickness") from None
     bar = CarriedObject(scenario.object_mass, inertia, geometry=Box(d, t, t), color=BAR_COLOR, name="bar")
-    return CooperativeSystem(arms, bar, StraightLinePath(scenario.path_start, scenario.path_end),
+    return CooperativeSystem(arms, bar, _straight_line(scenario.path_start, scenario.path_end),
                              internal_force_limits=scenario_internal_bounds(scenario),
                              internal_wrenches=_internal_wrenches(scenario), contact=scenario.contact,
                              name=f"case {scenario.case}")

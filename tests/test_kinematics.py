@@ -75,3 +75,13 @@ def test_grid_minima_find_each_intervals_least_value_ends_included():
     np.testing.assert_allclose(s, [0.3037, 0.31, 0.25], atol=1e-10)  # inside; at a low end; at a high end
     np.testing.assert_allclose(values, f(s), rtol=0.0, atol=0.0)
     assert len(calls) <= 10  # rounds of one call each, not one call per golden-section step
+
+
+def test_arm_paths_are_made_once_for_the_same_path_and_arm():
+    """A payload changes no joint path: scenarios that differ in it share their arms' paths
+    (the reach and singularity checks are most of a problem's cost); other path ends do not."""
+    paths = lambda **overrides: CmmsProblem(paper_scenario("5.1", **overrides)).dynamics.joint_path.arm_paths
+    light, heavy, moved = paths(object_mass=1.25), paths(object_mass=2.75), paths(path_start=(0.36, 1.0))
+    assert all(a is b for a, b in zip(light, heavy))
+    assert not any(a is b for a, b in zip(light, moved))
+    assert light[0] is not light[1]
