@@ -41,10 +41,8 @@ def least_internal_wrenches(rows, x, u, ratio):
         active-set method did not converge (it has not on any problem seen; callers ask the
         QP of :class:`~cmms_drake.lpp.LeastInternalProgram` there).
     """
-    d = rows.G.shape[2]
+    d = rows.G.shape[2]  # (0 for one arm: then only whether its torques hold is asked)
     m = x.size
-    if d == 0:
-        return np.zeros((m, 0, 6)), np.zeros(m, dtype=bool)
     inverse = _inverse_cholesky(d // 6 + 1)
     scale = np.where(rows.torque >= 0, ratio[:, None], 1.0)  # (m, rows): the torque rows scaled
     value = rows.offset + rows.u_coef * u[:, None] + rows.x_coef * x[:, None]
