@@ -288,8 +288,6 @@ def forward_pass(lines, verts, counts, deltas, K, x_start):
                                             K[i + 1, 1])
         if not found:
             return x, u, i
-        if high >= 0.999 * U_BOX:
-            high = np.inf
         delta = deltas[i]
         x[i + 1] = min(max(x[i] + 2.0 * delta * high, K[i + 1, 0]), K[i + 1, 1])
         u[i] = (x[i + 1] - x[i]) / (2.0 * delta)
@@ -299,16 +297,16 @@ def forward_pass(lines, verts, counts, deltas, K, x_start):
 @njit(cache=True, error_model="numpy")
 def reaching_interval(lines, verts, count, delta, x, low_next, high_next):
     """(found, least u, largest u) of the polygon at sdot^2 = x with x + 2 delta u in
-    [low_next, high_next]; a band that meets the interval only within 1e-9 gives its middle."""
+    [low_next, high_next]; a band that meets the interval only within 1e-9 gives its middle.
+    A bound on the starting box's side (within 0.1% of U_BOX) is none: -inf or inf."""
     found, low, high = u_interval(lines, verts, count, x)
-    if not found or delta <= 0.0:
-        return found, low, high
-    low, high = max(low, (low_next - x) / (2.0 * delta)), min(high, (high_next - x) / (2.0 * delta))
-    if low > high:
-        if low - high > 1e-9 * max(1.0, abs(low)):
-            return False, low, high
-        low = high = 0.5 * (low + high)
-    return True, low, high
+    if found and delta > 0.0:
+        low, high = max(low, (low_next - x) / (2.0 * delta)), min(high, (high_next - x) / (2.0 * delta))
+        if low > high:
+            if low - high > 1e-9 * max(1.0, abs(low)):
+                return False, low, high
+            low = high = 0.5 * (low + high)
+    return found, -np.inf if low <= -0.999 * U_BOX else low, np.inf if high >= 0.999 * U_BOX else high
 
 
 # --- The switching integrator's first curves over polygon stages, compiled --------------------
@@ -321,9 +319,7 @@ def _bound(lines, verts, counts, deltas, i, x, side):
     found, low, high = reaching_interval(lines[i], verts[i], counts[i], deltas[i], max(x, 0.0), -np.inf, np.inf)
     if not found:
         return np.nan
-    if side > 0:
-        return np.inf if high >= 0.999 * U_BOX else high
-    return -np.inf if low <= -0.999 * U_BOX else low
+    return high if side > 0 else low
 
 
 @njit(cache=True, error_model="numpy")

@@ -395,10 +395,7 @@ def _polygon_step(lines, vertices, count, delta, x, low_next, high_next):
     """:meth:`PolygonStage.u_bounds` of a stage's polygon: a StageStep, or None."""
     found, low, high = polygons.reaching_interval(lines, vertices, count, delta, float(x), float(low_next),
                                                   float(high_next))
-    if not found:
-        return None
-    unbounded = 0.999 * polygons.U_BOX
-    return StageStep(-np.inf if low <= -unbounded else low, np.inf if high >= unbounded else high, None, None)
+    return StageStep(low, high, None, None) if found else None
 
 
 class PolygonStages(_StageSequence):
