@@ -7,17 +7,17 @@ kinematics with the scenario's elbow sign gives q, and the task Jacobian gives
 q' and q'' analytically (no finite differences).
 """
 
-import collections
-import threading
+import functools
 from typing import NamedTuple
 
 import numpy as np
 
 from numba import njit
-from pydrake.math import RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.trajectories import Trajectory
 
 from cmms_drake.errors import CmmsError, UnreachableError
+from cmms_drake.pose_path import PlanarPosePath
 
 _TURN = np.array([[0.0, -1.0], [1.0, 0.0]])  # +90 deg rotation in the plane
 #: |sin q2| below this is too close to a stretched or folded elbow: the joint rates would be over
@@ -201,14 +201,16 @@ class PlanarArmPath:
     #: Its whole path is checked when it is made (reach and singularities, between samples too).
     CHECKED_WHEN_MADE = True
 
-    @classmethod
-    def made(cls, path, geometry, grasp, elbow_sign, arm):
+    @staticmethod
+    def made(path, geometry, grasp, elbow_sign, arm):
         """The arm path of these arguments, made once for the same planar path object
         (``path.planar``) and equal others (the last 64): its checks are most of its cost, and
         a sweep over payloads or limits asks for the same one each time. Arm paths are immutable."""
-        key = (path.planar, tuple(np.asarray(geometry.base, dtype=float)), tuple(np.asarray(geometry.lengths, dtype=float)),
-               tuple(grasp.GetAsMatrix4().ravel()), float(elbow_sign), arm)
-        return _made(cls, key, lambda: cls(path, geometry, grasp, elbow_sign, arm))
+        if type(path) is not PlanarPosePath:  # (a subclass may answer otherwise than its planar path)
+            return PlanarArmPath(path, geometry, grasp, elbow_sign, arm)
+        return _planar_arm_path(path.planar, tuple(np.asarray(geometry.base, dtype=float)),
+                                tuple(np.asarray(geometry.lengths, dtype=float)), tuple(grasp.GetAsMatrix4().ravel()),
+                                float(elbow_sign), arm)
 
     def __init__(self, path, geometry, grasp, elbow_sign, arm):
         self.path, self.geometry, self.elbow_sign, self.arm = path, geometry, elbow_sign, arm
@@ -253,22 +255,11 @@ class PlanarArmPath:
                     f"{SINGULAR_SIN_Q2:g}; its elbow branch is fixed by planar_elbow_sign)")
 
 
-_MADE = collections.OrderedDict()
-_MADE_LOCK = threading.Lock()
-
-
-def _made(cls, key, make):
-    """The object made by ``make()`` for ``key`` (hashable), the last 64 kept (a failure is not)."""
-    with _MADE_LOCK:
-        if (cls, key) in _MADE:
-            _MADE.move_to_end((cls, key))
-            return _MADE[cls, key]
-    made = make()  # (outside the lock: two threads may both make it, and keep the first)
-    with _MADE_LOCK:
-        made = _MADE.setdefault((cls, key), made)
-        while len(_MADE) > 64:
-            _MADE.popitem(last=False)
-    return made
+@functools.lru_cache(maxsize=64)
+def _planar_arm_path(planar, base, lengths, grasp, elbow_sign, arm):
+    """:meth:`PlanarArmPath.made` of its arguments made hashable (X_EO as its 4 x 4 entries)."""
+    return PlanarArmPath(PlanarPosePath(planar), ArmGeometry(np.array(base), np.array(lengths)),
+                         RigidTransform(np.reshape(grasp, (4, 4))), elbow_sign, arm)
 
 
 def elbow_cosine(geometry, x):
