@@ -316,8 +316,7 @@ class Plan:
         (times, s, sdot, u, stage), coefficients, wrenches = self._sample_wrenches
         missing = [k for k, F in enumerate(wrenches) if F is None]
         if missing:
-            raise NoWrenchesError(f"no wrenches within the force limits move the object as planned "
-                                  f"at s = {s[missing[0]]:.6g}")
+            raise NoWrenchesError.at(s[missing[0]])
         wrenches = np.array(wrenches)
         torques = coefficients.arm_torques(sdot, u, wrenches)
         return (times, coefficients.q, coefficients.dq * sdot[:, None], torques, wrenches.reshape(len(times), -1),
@@ -345,8 +344,7 @@ class Plan:
         with self.problem.lock:
             F = self._wrenches_at_samples(one, (None, None, np.array([sdot]), np.array([sddot]), np.array([stage])))[0]
         if F is None:
-            raise NoWrenchesError(f"no wrenches within the force limits move the object as planned "
-                                  f"at s = {coefficients.s:.6g}")
+            raise NoWrenchesError.at(coefficients.s)
         return F
 
     def _lpp_wrenches(self, coefficients, sdot, sddot):
@@ -405,6 +403,11 @@ class Plan:
 
 class NoWrenchesError(CmmsError):
     """No wrenches within the force constraints move the object as a plan has it (names s)."""
+
+    @classmethod
+    def at(cls, s):
+        """The error at path parameter ``s``."""
+        return cls(f"no wrenches within the force limits move the object as planned at s = {s:.6g}")
 
 
 def _hermite(times, values, rates):
