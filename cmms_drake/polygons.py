@@ -150,48 +150,76 @@ def _bounding_box(verts, count):
 
 
 @njit(cache=True, error_model="numpy")
+def _stored(out_lines, out_verts, i, lines, verts, count):
+    """out_*[i] = the polygon (``count`` lines and vertices); returns ``out_*``, grown (their
+    first i polygons copied) where it has more edges than they have room for."""
+    capacity = out_lines.shape[1]
+    if count > capacity:
+        capacity = max(2 * capacity, count)
+        m = out_lines.shape[0]
+        grown_lines, grown_verts = np.zeros((m, capacity, 3)), np.zeros((m, capacity, 2))
+        for k in range(i):
+            _copy_rows(grown_lines[k], out_lines[k], out_lines.shape[1])
+            _copy_rows(grown_verts[k], out_verts[k], out_lines.shape[1])
+        out_lines, out_verts = grown_lines, grown_verts
+    _copy_rows(out_lines[i], lines, count)
+    _copy_rows(out_verts[i], verts, count)
+    return out_lines, out_verts
+
+
+#: Edges a stored polygon has room for at first (:func:`_stored` grows the room as needed):
+#: the rows are many (hundreds of half-planes), a polygon's edges are few.
+_ROOM = 16
+
+
+@njit(cache=True, error_model="numpy")
 def polygons(planes, x_max):
     """Each point's polygon: the box cut by its half-planes ``planes`` (m, H, 3).
 
     Returns:
-        lines (m, L, 3), vertices (m, L, 2) and counts (m,) (0 where the set is empty).
+        lines (m, L, 3), vertices (m, L, 2) and counts (m,) (0 where the set is empty), L the
+        most edges of any polygon or more.
     """
     m, H = planes.shape[0], planes.shape[1]
     capacity = H + 4
-    lines, verts = np.zeros((m, capacity, 3)), np.zeros((m, capacity, 2))
+    out_lines, out_verts = np.zeros((m, min(capacity, _ROOM), 3)), np.zeros((m, min(capacity, _ROOM), 2))
     counts = np.zeros(m, dtype=np.int64)
+    lines, verts = np.empty((capacity, 3)), np.empty((capacity, 2))
     scratch_lines, scratch_verts, distance = np.empty((capacity, 3)), np.empty((capacity, 2)), np.empty(capacity)
     for i in range(m):
-        count = _box(lines[i], verts[i], x_max)
+        count = _box(lines, verts, x_max)
         # the previous point's polygon is nearly this one: the planes that reach into its bounding
         # box cut first, and the bounding-box test then passes over most of the others (the first
         # point takes its own box: the planes that hold on all of it cut nothing anyway)
         previous = i > 0 and counts[i - 1] > 0
-        near = _bounding_box(verts[i - 1], counts[i - 1]) if previous else _bounding_box(verts[i], count)
+        near = _bounding_box(out_verts[i - 1], counts[i - 1]) if previous else _bounding_box(verts, count)
         for part in (np.int64(1), np.int64(2)):
-            count = _cut_all(lines[i], verts[i], count, planes[i], H, 0.0, scratch_lines, scratch_verts, distance,
-                             near, part)
+            count = _cut_all(lines, verts, count, planes[i], H, 0.0, scratch_lines, scratch_verts, distance, near,
+                             part)
         counts[i] = count
-    return lines, verts, counts
+        out_lines, out_verts = _stored(out_lines, out_verts, i, lines, verts, count)
+    return out_lines, out_verts, counts
 
 
 @njit(cache=True, error_model="numpy")
 def stage_polygons(lines, verts, counts, deltas):
     """Interpolation stages: polygon i cut by polygon i + 1's edges at (u, x + 2 delta_i u), for
-    i < m - 1 (the last stays as it is). Same layout as :func:`polygons`, capacity doubled."""
+    i < m - 1 (the last stays as it is). Same layout as :func:`polygons`."""
     m, L = lines.shape[0], lines.shape[1]
     capacity = 2 * L
-    out_lines, out_verts = np.zeros((m, capacity, 3)), np.zeros((m, capacity, 2))
+    out_lines, out_verts = np.zeros((m, L, 3)), np.zeros((m, L, 2))
     out_counts = np.zeros(m, dtype=np.int64)
+    work_lines, work_verts = np.empty((capacity, 3)), np.empty((capacity, 2))
     scratch_lines, scratch_verts, distance = np.empty((capacity, 3)), np.empty((capacity, 2)), np.empty(capacity)
     for i in range(m):
         count = counts[i]
-        _copy_rows(out_lines[i], lines[i], count)
-        _copy_rows(out_verts[i], verts[i], count)
+        _copy_rows(work_lines, lines[i], count)
+        _copy_rows(work_verts, verts[i], count)
         if i < m - 1 and count > 0:
-            count = _cut_all(out_lines[i], out_verts[i], count, lines[i + 1], counts[i + 1],
-                             2.0 * deltas[i], scratch_lines, scratch_verts, distance, *_ALL) if counts[i + 1] > 0 else 0
+            count = _cut_all(work_lines, work_verts, count, lines[i + 1], counts[i + 1], 2.0 * deltas[i],
+                             scratch_lines, scratch_verts, distance, *_ALL) if counts[i + 1] > 0 else 0
         out_counts[i] = count
+        out_lines, out_verts = _stored(out_lines, out_verts, i, work_lines, work_verts, count)
     return out_lines, out_verts, out_counts
 
 
