@@ -78,6 +78,9 @@ MAX_CORRECTION = 0.1
 MIN_STEP = 1e-9
 #: where the golden-section search for a singularity stops, in s.
 SEARCH_TOLERANCE = 1e-9
+#: From this many configurations at once the generated kinematics answers (one call of its
+#: straight-line numpy code costs about as much as ten of the plant's point by point).
+GENERATED_POINTS = 16
 _ALLOWED_JOINTS = ("revolute", "prismatic", "weld")
 _KV = JacobianWrtVariable.kV
 
@@ -149,6 +152,17 @@ class _Task(NamedTuple):
         return np.linalg.norm(y - inside, axis=1) / (1.0 + np.linalg.norm(y, axis=1))
 
 
+def _newton_steps(J, error, rank):
+    """The minimum-norm steps J^+ e (m, n) for J (m, 6, n) of rank ``rank`` and e (m, 6): by LU
+    where every J is square (J^+ = J^-1; cheaper than the SVD), else by :class:`_Task`."""
+    if J.shape[1] == J.shape[2] == rank:
+        try:
+            return np.linalg.solve(J, error[..., None])[..., 0]
+        except np.linalg.LinAlgError:  # a singular J: the SVD's truncated inverse
+            pass
+    return _Task.of(J, rank).solve(error)
+
+
 def _rotation_log(R):
     """Angle-axis vectors (m, 3), rad, of the rotation matrices R (m, 3, 3)."""
     w = 0.5 * np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], -1)
@@ -174,8 +188,9 @@ class _ArmKinematics:
     Args: see :class:`ContinuationJointPath`.
     """
 
-    def __init__(self, plant, instance, frame, X_EO, name):
+    def __init__(self, plant, instance, frame, X_EO, name, generated=None):
         self.plant, self.instance, self.frame, self.name = plant, instance, frame, name
+        self._generated = generated
         self.X_EO, self.p_EO = X_EO, X_EO.translation()
         self.context = plant.CreateDefaultContext()
         self.n = plant.num_positions(instance)
@@ -204,6 +219,8 @@ class _ArmKinematics:
     def pose_and_jacobian(self, q):
         """X_WO of the held object and J at the m configurations q (m, n): R (m, 3, 3), p (m, 3),
         J (m, 6, n) (rad and m per unit joint motion)."""
+        if self._generated is not None and len(q) >= GENERATED_POINTS:
+            return self._generated.pose_and_jacobian(q)
         plant, world = self.plant, self.plant.world_frame()
         m = len(q)
         R, p, J = np.empty((m, 3, 3)), np.empty((m, 3)), np.empty((m, 6, self.n))
@@ -218,6 +235,8 @@ class _ArmKinematics:
 
     def bias(self, q, dq):
         """Jdot q' = [alpha; a] of the point of E at O for v = q' (m, 6), per unit s^2."""
+        if self._generated is not None and len(q) >= GENERATED_POINTS:
+            return self._generated.bias(q, dq)
         plant, world = self.plant, self.plant.world_frame()
         out = np.empty((len(q), 6))
         with self._lock:
@@ -264,6 +283,10 @@ class ContinuationJointPath:
             None starts from the plant's default positions, without a cost.
         name: the arm's name in messages, e.g. "arm 2".
         num_samples: continuation samples, uniform in s (>= 2).
+        kinematics: None, or the same arm's pose, Jacobian and bias acceleration generated from
+            Drake's symbolic plant (:meth:`~cmms_drake.symbolic_dynamics.SymbolicCoefficients.arm_kinematics`),
+            which then answers for many configurations at once (the plant, point by point, for
+            fewer than :data:`GENERATED_POINTS`).
 
     Raises:
         CmmsError: bad inputs, or the arm redundant without a nominal configuration.
@@ -273,7 +296,7 @@ class ContinuationJointPath:
     """
 
     def __init__(self, plant, instance, end_effector_frame, X_EO, path, nominal_positions, name,
-                 num_samples=201):
+                 num_samples=201, kinematics=None):
         self.name = _check_name(name)
         _check_plant(plant, instance, end_effector_frame, self.name)
         if not isinstance(X_EO, RigidTransform):
@@ -281,7 +304,7 @@ class ContinuationJointPath:
         self._num_samples = check_count(num_samples, 2,
                                         f"{self.name}: num_samples must be a whole number >= 2")
         self._path = as_pose_path(path)
-        self._kinematics = _ArmKinematics(plant, instance, end_effector_frame, X_EO, self.name)
+        self._kinematics = _ArmKinematics(plant, instance, end_effector_frame, X_EO, self.name, kinematics)
         nominal = self._check_nominal(nominal_positions)
         self._rank = self._generic_rank(nominal)
         self._redundant = self.num_positions > self._rank
@@ -436,7 +459,7 @@ class ContinuationJointPath:
             active, error = active[moving], error[moving]
             if not active.size or iteration == MAX_NEWTON_ITERATIONS:
                 break
-            q[active] += _Task.of(J[active], self._rank).solve(error)
+            q[active] += _newton_steps(J[active], error, self._rank)
             drift = np.max(np.abs(q[active] - start[active]), axis=1)
             active = active[np.isfinite(drift) & (drift <= MAX_CORRECTION)]
             if not active.size:

@@ -237,12 +237,6 @@ class PathDynamics:
         self.lock = threading.RLock()
         self._memo, self._ahead = None, None
         self.slices = self.model.joint_slices()
-        self.joint_path = SystemJointPath([self._arm_path(k) for k in range(self.system.num_arms)])
-        self.joint_path.check_reachable()
-        self._arm_v = np.concatenate([self.model.arm_velocity_indices(k) for k in range(self.system.num_arms)])
-        self._arm_q = np.concatenate([self.model.arm_position_indices(k) for k in range(self.system.num_arms)])
-        start = self.model.bar.floating_velocities_start_in_v()
-        self._bar_v = np.arange(start, start + 6)
         self._soft = self.system.contact == "soft"
         # The point of each end-effector frame whose Jacobian J_i is: the object's centre
         # of mass (rigid contact) or the frame's origin, the grasp point (soft contact).
@@ -253,6 +247,12 @@ class PathDynamics:
             self._symbolic = SymbolicCoefficients(self.system, self.model, self._p_EP)
         except CmmsError:
             self._symbolic = None
+        self.joint_path = SystemJointPath([self._arm_path(k) for k in range(self.system.num_arms)])
+        self.joint_path.check_reachable()
+        self._arm_v = np.concatenate([self.model.arm_velocity_indices(k) for k in range(self.system.num_arms)])
+        self._arm_q = np.concatenate([self.model.arm_position_indices(k) for k in range(self.system.num_arms)])
+        start = self.model.bar.floating_velocities_start_in_v()
+        self._bar_v = np.arange(start, start + 6)
 
     def _arm_path(self, k):
         arm = self.system.arms[k]
@@ -262,8 +262,9 @@ class PathDynamics:
         if arm.planar_elbow_sign is not None and isinstance(self.pose_path.path, PlanarPosePath):
             return PlanarArmPath.made(self.pose_path.path, self.model.arm_geometry(k), arm.grasp, arm.planar_elbow_sign,
                                  arm.label(k))
+        kinematics = None if self._symbolic is None else self._symbolic.arm_kinematics(k, arm.grasp)
         return ContinuationJointPath(self.plant, self.model.arms[k], self.model.tips[k], arm.grasp,
-                                     self.pose_path, arm.nominal_positions, arm.label(k))
+                                     self.pose_path, arm.nominal_positions, arm.label(k), kinematics=kinematics)
 
     @property
     def num_joints(self):

@@ -65,6 +65,20 @@ class CoefficientArrays(NamedTuple):
     points: np.ndarray
 
 
+def _compiled(source, name):
+    """The function ``name`` that the generated ``source`` defines."""
+    namespace = {"np": np}
+    exec(compile(source, f"<cmms_drake symbolic {name}>", "exec"), namespace)
+    return namespace[name]
+
+
+def _called(function, rows, arguments):
+    """``function``'s ``rows`` results over the arguments' broadcast trailing shape."""
+    out = np.empty((rows,) + np.broadcast_shapes(*(x.shape[1:] for x in arguments)))
+    function(*arguments, out)
+    return out
+
+
 class ArmFunction:
     """The generated terms of one arm model, in its base frame B, vectorized over rows.
 
@@ -76,9 +90,7 @@ class ArmFunction:
     def __init__(self, num_joints, source):
         self.num_joints = num_joints
         self.source = source
-        namespace = {"np": np}
-        exec(compile(source, "<cmms_drake symbolic arm>", "exec"), namespace)
-        self._function = namespace["arm_terms"]
+        self._function = _compiled(source, "arm_terms")
 
     def __call__(self, q, v1, v2, p_EP, g_B):
         """The arm's terms at many points, row k of every argument and of the result being
@@ -93,24 +105,78 @@ class ArmFunction:
             Shape (9 n + 3, ...): rows a, b, g (n each), J_B row-major (6 n: rows [w; v] in B)
             and p_BP (3), m.
         """
-        shape = np.broadcast_shapes(*(x.shape[1:] for x in (q, v1, v2, p_EP, g_B)))
-        out = np.empty((9 * self.num_joints + 3,) + shape)
-        self._function(q, v1, v2, p_EP, g_B, out)
-        return out
+        return _called(self._function, 9 * self.num_joints + 3, (q, v1, v2, p_EP, g_B))
+
+
+class ArmKinematicsFunction:
+    """The generated kinematics of one arm model in its base frame B, vectorized over rows (as
+    :class:`ArmFunction`): what inverse kinematics along a path asks of the plant
+    (:class:`~cmms_drake.continuation.ContinuationJointPath`), for many configurations at once.
+
+    Attributes:
+        num_joints: n, the arm's joints.
+        pose_source, bias_source: the generated Python sources.
+    """
+
+    def __init__(self, num_joints, pose_source, bias_source):
+        self.num_joints = num_joints
+        self.pose_source, self.bias_source = pose_source, bias_source
+        self._pose, self._bias = _compiled(pose_source, "arm_pose"), _compiled(bias_source, "arm_bias")
+
+    def pose(self, q, p_EP):
+        """Shape (12 + 6 n, ...): R_BE row-major (9), p_BP (3, m) and J_B row-major (6 n: rows
+        [w; v] in B, per unit joint velocity) of the point P (``p_EP`` (3, ...) in E, m) at the
+        joint positions ``q`` (n, ...)."""
+        return _called(self._pose, 12 + 6 * self.num_joints, (q, p_EP))
+
+    def bias(self, q, v, p_EP):
+        """Shape (6, ...): Jdot v = [alpha; a] of P in B (rad/s^2, m/s^2 per unit v^2) at joint
+        positions ``q`` and velocities ``v`` (n, ...), P at ``p_EP`` (3, ...) in E."""
+        return _called(self._bias, 6, (q, v, p_EP))
+
+
+class PlacedArmKinematics:
+    """An :class:`ArmKinematicsFunction` in the world: the arm's base B at X_WB, the held
+    object's frame O at X_EO in E. The same questions as the plant's, for m configurations:
+
+    Args:
+        function: the arm's :class:`ArmKinematicsFunction`.
+        X_WB, X_EO: ``RigidTransform``.
+    """
+
+    def __init__(self, function, X_WB, X_EO):
+        self.function = function
+        self._R_WB, self._p_WB = X_WB.rotation().matrix(), X_WB.translation()
+        self._R_EO, self._p_EO = X_EO.rotation().matrix(), X_EO.translation()[:, None]
+
+    def pose_and_jacobian(self, q):
+        """X_WO and J of O's point at q (m, n): R (m, 3, 3), p (m, 3) and J (m, 6, n), rows
+        [w; v] in the world."""
+        m, n = q.shape
+        out = self.function.pose(np.ascontiguousarray(q.T), self._p_EO)
+        R = self._R_WB @ out[:9].T.reshape(m, 3, 3) @ self._R_EO
+        p = self._p_WB + out[9:12].T @ self._R_WB.T
+        J = (self._R_WB @ out[12:].reshape(2, 3, n * m)).reshape(6, n, m).transpose(2, 0, 1)
+        return R, p, np.ascontiguousarray(J)
+
+    def bias(self, q, dq):
+        """Jdot q' = [alpha; a] of O's point for v = q' (m, 6), in the world."""
+        out = self.function.bias(np.ascontiguousarray(q.T), np.ascontiguousarray(dq.T), self._p_EO)
+        return (self._R_WB @ out.reshape(2, 3, -1)).reshape(6, -1).T
 
 
 _CACHE = {}
 _LOCK = threading.Lock()
-
-
-def _arm_function(arm, key, joint_names, tip_name):
-    """The cached :class:`ArmFunction` of ``arm`` (a :class:`~cmms_drake.system.Arm`) whose
-    structure is ``key`` (:func:`arm_structure_key`), generated on first use. Thread-safe: one
-    lock serializes generation, so threads asking at once get one function."""
+def _arm_function(arm, key, joint_names, tip_name, generate):
+    """The cached function that ``generate`` (:func:`_generate`: an :class:`ArmFunction`;
+    :func:`_generate_kinematics`: an :class:`ArmKinematicsFunction`) makes of ``arm`` (a
+    :class:`~cmms_drake.system.Arm`) whose structure is ``key`` (:func:`arm_structure_key`),
+    generated on first use. Thread-safe: one lock serializes generation, so threads asking at
+    once get one function."""
     with _LOCK:
-        function = _CACHE.get(key)
+        function = _CACHE.get((generate, key))
         if function is None:
-            function = _CACHE[key] = _generate(arm, key, joint_names, tip_name)
+            function = _CACHE[generate, key] = generate(arm, key, joint_names, tip_name)
         return function
 
 
@@ -157,9 +223,9 @@ def arm_structure_key(plant, instance, tip):
     return bodies, tuple(joints), order, pose(tip)
 
 
-def _generate(arm, key, joint_names, tip_name):
-    """Parse ``arm`` alone with its base frame at the world, check its structure is ``key``
-    and generate its :class:`ArmFunction`."""
+def _parsed(arm, key, tip_name):
+    """``arm`` parsed alone with its base frame at the world (a finalized plant and its
+    instance), checked to have the structure ``key``."""
     plant = MultibodyPlant(0.0)
     instance = load_arm(plant, arm.model, "arm", RigidTransform(),
                         package_paths={"cmms_drake": models_directory(), **dict(arm.package_paths)},
@@ -167,6 +233,13 @@ def _generate(arm, key, joint_names, tip_name):
     plant.Finalize()
     if arm_structure_key(plant, instance, plant.GetFrameByName(tip_name, instance)) != key:
         raise CmmsError(f"{arm.model}: the model parsed again differs from the plant's (a changed file?)")
+    return plant, instance
+
+
+def _generate(arm, key, joint_names, tip_name):
+    """Parse ``arm`` alone with its base frame at the world, check its structure is ``key``
+    and generate its :class:`ArmFunction`."""
+    plant, instance = _parsed(arm, key, tip_name)
     if plant.num_force_elements() != 1:
         raise CmmsError(f"{arm.model}: symbolic coefficients support no force elements but gravity")
     n = len(joint_names)
@@ -176,8 +249,37 @@ def _generate(arm, key, joint_names, tip_name):
     with np.errstate(all="ignore"):  # numpy checks the FPU flags after Drake's symbolic arithmetic
         outputs = _arm_expressions(plant.ToSymbolic(), joints, plant.GetFrameByName(tip_name, instance).index(),
                                    *(_expressions(x) for x in variables.values()))
-    inputs = {var.get_id(): f"{name}{k}" for name, vector in variables.items() for k, var in enumerate(vector)}
-    return ArmFunction(n, _source(outputs, inputs, sizes))
+    return ArmFunction(n, _source(outputs, _inputs(variables), sizes))
+
+
+def _inputs(variables):
+    """The generated code's name of each Variable's id: "q0" is row 0 of argument q."""
+    return {var.get_id(): f"{name}{k}" for name, vector in variables.items() for k, var in enumerate(vector)}
+
+
+def _generate_kinematics(arm, key, joint_names, tip_name):
+    """:class:`ArmKinematicsFunction` of ``arm`` (parsed alone, as :func:`_generate` does)."""
+    plant, instance = _parsed(arm, key, tip_name)
+    n = len(joint_names)
+    sizes = {"q": n, "v": n, "p": 3}  # q, v = q' (the bias's velocities), p_EP
+    variables = {name: MakeVectorVariable(size, name) for name, size in sizes.items()}
+    joints = [plant.GetJointByName(name, instance) for name in joint_names]
+    symbolic = plant.ToSymbolic()
+    context = symbolic.CreateDefaultContext()
+    q, v, p_EP = (_expressions(x) for x in variables.values())
+    symbolic.SetPositions(context, _placed(q, [joint.position_start() for joint in joints]))
+    columns = [joint.velocity_start() for joint in joints]
+    symbolic.SetVelocities(context, _placed(v, columns))
+    frame, world = symbolic.get_frame(plant.GetFrameByName(tip_name, instance).index()), symbolic.world_frame()
+    with np.errstate(all="ignore"):
+        R_BE = frame.CalcPoseInWorld(context).rotation().matrix()
+        J = symbolic.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frame, p_EP, world, world)
+        p_BP = symbolic.CalcPointsPositions(context, frame, p_EP.reshape(3, 1), world)
+        bias = symbolic.CalcBiasSpatialAcceleration(context, JacobianWrtVariable.kV, frame, p_EP, world, world)
+    pose = np.concatenate([R_BE.ravel(), p_BP.ravel(), J[:, columns].ravel()])
+    without_v = {"q": n, "p": 3}
+    return ArmKinematicsFunction(n, _source(pose, _inputs(variables), without_v, "arm_pose"),
+                                 _source(bias.get_coeffs(), _inputs(variables), sizes, "arm_bias"))
 
 
 def _arm_expressions(plant, joints, tip, q, v1, v2, p_EP, g_B):
@@ -236,14 +338,14 @@ def _literal(value):
     return f"({value!r})" if value < 0 else repr(value)
 
 
-def _source(outputs, inputs, arguments):
-    """Straight-line numpy source of ``def arm_terms(<arguments>, out)``: out[i] = outputs[i].
+def _source(outputs, inputs, arguments, name="arm_terms"):
+    """Straight-line numpy source of ``def <name>(<arguments>, out)``: out[i] = outputs[i].
 
     ``inputs`` names each Variable by its id ("q0" is row 0 of argument q). Each distinct
     subexpression is computed once: Drake's expressions are recognised by ``EqualTo`` (among
     those of the same kind and leaves), the generated lines by their text.
     """
-    lines = [f"def arm_terms({', '.join(arguments)}, out):"]
+    lines = [f"def {name}({', '.join(arguments)}, out):"]
     lines += [f"    {name}{k} = {name}[{k}]" for name, count in arguments.items() for k in range(count)]
     seen, names = {}, {}  # signature -> [(Expression, name)]; code -> name
 
@@ -341,15 +443,16 @@ class SymbolicCoefficients:
         self._bar_v = np.arange(start, start + 6)
         context = plant.CreateDefaultContext()
         gravity = plant.gravity_field().gravity_vector()
-        self.functions, self._bases = [], []
+        self.functions, self._bases, self._structures = [], [], []
         for k, arm in enumerate(self.system.arms):
             instance, tip = model.arms[k], model.tips[k]
-            key = arm_structure_key(plant, instance, tip)
-            names = [joint.name() for joint in arm_joints(plant, instance)]
-            self.functions.append(_arm_function(arm, key, names, tip.name()))
+            structure = (arm_structure_key(plant, instance, tip),
+                         [joint.name() for joint in arm_joints(plant, instance)], tip.name())
+            self._structures.append(structure)
+            self.functions.append(_arm_function(arm, *structure, _generate))
             X_WB = _base_frame(plant, instance).CalcPoseInWorld(context)
             self._bases.append((X_WB.rotation().matrix(), X_WB.translation(),
-                                X_WB.rotation().inverse().multiply(gravity)))
+                                X_WB.rotation().inverse().multiply(gravity), X_WB))
         self._groups = []  # (function, arms, joint columns (arms, n), p_EP and g_B (3, arms, 1))
         for function in {id(f): f for f in self.functions}.values():
             arms = [k for k in range(K) if self.functions[k] is function]
@@ -361,6 +464,13 @@ class SymbolicCoefficients:
             raise CmmsError("symbolic coefficients need the object's frame at its centre of mass")
         self._mass, self._inertia = inertia.get_mass(), inertia.CalcRotationalInertia().CopyToFullMatrix3()
         self._gravity = gravity
+
+    def arm_kinematics(self, k, X_EO):
+        """Arm k's generated kinematics in the world, the object held at X_EO (a
+        ``RigidTransform``) in its end-effector frame: a :class:`PlacedArmKinematics`
+        (generated on first use per arm structure)."""
+        function = _arm_function(self.system.arms[k], *self._structures[k], _generate_kinematics)
+        return PlacedArmKinematics(function, self._bases[k][3], X_EO)
 
     @classmethod
     def of(cls, dynamics):
@@ -385,7 +495,7 @@ class SymbolicCoefficients:
                       ((q, columns), (V1, self._arm_v[columns]), (V2, self._arm_v[columns]))]
             out = function(*inputs, p_EP, g_B)  # (9 n + 3, arms, m)
             for i, k in enumerate(arms):
-                R_WB, p_WB, _ = self._bases[k]
+                R_WB, p_WB, _, _ = self._bases[k]
                 s = self.slices[k]
                 a[:, s], b[:, s], g[:, s] = out[:n, i].T, out[n:2 * n, i].T, out[2 * n:3 * n, i].T
                 J_W = R_WB @ out[3 * n:9 * n, i].reshape(2, 3, n * m)  # rows [w; v] from B to the world

@@ -387,3 +387,17 @@ def test_evaluate_many_is_fast_and_thread_safe():
     for result in results:
         for part, reference in zip(result, expected):
             np.testing.assert_array_equal(part, reference)
+
+
+def test_newton_steps_solve_square_jacobians_and_fall_back_to_the_svd():
+    from cmms_drake.continuation import _newton_steps, _Task
+    rng = np.random.default_rng(4)
+    J, error = rng.normal(size=(5, 6, 6)), rng.normal(size=(5, 6))
+    np.testing.assert_allclose(_newton_steps(J, error, 6), _Task.of(J, 6).solve(error), rtol=1e-9, atol=1e-12)
+    J[2, :, 5] = 0.0  # singular: no LU, the truncated SVD's steps for all (inf at the singular one)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        steps, expected = _newton_steps(J, error, 6), _Task.of(J, 6).solve(error)
+    assert np.all(np.isfinite(steps[[0, 1, 3, 4]]))
+    np.testing.assert_array_equal(steps, expected)
+    planar = rng.normal(size=(4, 6, 3))  # not square: the SVD's minimum-norm steps
+    np.testing.assert_array_equal(_newton_steps(planar, error[:4], 3), _Task.of(planar, 3).solve(error[:4]))

@@ -12,6 +12,7 @@ from pydrake.symbolic import Variable, abs as sym_abs, atan2, cos, exp, sin, sqr
 from cmms_drake import (Arm, CarriedObject, CmmsError, CmmsProblem, CooperativeSystem, LinearPosePath,
                         MissingExtraError, build_plant, paper_scenario, three_planar_arms, ur5_pair)
 from cmms_drake import symbolic_dynamics
+from cmms_drake.continuation import ContinuationJointPath
 from cmms_drake.symbolic_dynamics import SymbolicCoefficients, clear_cache
 
 #: A spatial arm: revolute joints about z, y and y, a prismatic joint along x, revolute joints
@@ -220,3 +221,52 @@ def test_unsupported_joints_are_refused(tmp_path):
                                LinearPosePath((0, 0, 0), (0, 0, 1)))
     with pytest.raises(CmmsError, match="universal"):
         SymbolicCoefficients(system)
+
+
+def plant_kinematics(model, k, X_EO, q, dq):
+    """Arm k's X_WO, J and Jdot q' of the point at O from the numeric plant at one state."""
+    plant, tip, world = model.plant, model.tips[k], model.plant.world_frame()
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, model.arms[k], q)
+    plant.SetVelocities(context, model.arms[k], dq)
+    p_EO = X_EO.translation()
+    columns = model.arm_velocity_indices(k)
+    J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, tip, p_EO, world, world)[:, columns]
+    bias = plant.CalcBiasSpatialAcceleration(context, JacobianWrtVariable.kV, tip, p_EO, world, world)
+    return tip.CalcPoseInWorld(context) @ X_EO, J, bias.get_coeffs()
+
+
+@pytest.mark.parametrize("make", ["spatial", "UR5"])
+def test_arm_kinematics_equal_the_plant_at_random_states(tmp_path, make):
+    system = spatial_system(tmp_path) if make == "spatial" else ur5_system()
+    model = build_plant(system)
+    symbolic = SymbolicCoefficients(system, model)
+    rng = np.random.default_rng(5)
+    for k, arm in enumerate(system.arms):
+        X_EO = RigidTransform(RollPitchYaw(*rng.uniform(-np.pi, np.pi, 3)), rng.normal(size=3) * 0.1)
+        kinematics = symbolic.arm_kinematics(k, X_EO)
+        n = kinematics.function.num_joints
+        q, dq = rng.uniform(-2, 2, (20, n)), rng.normal(size=(20, n))
+        R, p, J = kinematics.pose_and_jacobian(q)
+        bias = kinematics.bias(q, dq)
+        for i in range(len(q)):
+            X_WO, J_expected, bias_expected = plant_kinematics(model, k, X_EO, q[i], dq[i])
+            close(R[i], X_WO.rotation().matrix(), f"R_WO of arm {k + 1} at state {i}")
+            close(p[i], X_WO.translation(), f"p_WO of arm {k + 1} at state {i}")
+            close(J[i], J_expected, f"J of arm {k + 1} at state {i}")
+            close(bias[i], bias_expected, f"Jdot q' of arm {k + 1} at state {i}")
+    assert symbolic.arm_kinematics(1, X_EO).function is kinematics.function  # one structure, cached
+
+
+def test_joint_paths_from_the_generated_kinematics_equal_the_plants():
+    """The UR5 pair's continuation joint paths (which ask the generated kinematics for many s at
+    once) against the same paths asking the plant alone."""
+    dynamics = CmmsProblem(ur5_system()).dynamics
+    s = np.random.default_rng(6).uniform(0.0, 1.0, 64)
+    for k, (arm, path) in enumerate(zip(dynamics.system.arms, dynamics.joint_path.arm_paths)):
+        assert path._kinematics._generated is not None
+        plant_only = ContinuationJointPath(dynamics.plant, dynamics.model.arms[k], dynamics.model.tips[k],
+                                           arm.grasp, dynamics.pose_path, arm.nominal_positions, arm.label(k))
+        for name, generated, expected in zip(("q", "q'", "q''"), path.evaluate_many(s), plant_only.evaluate_many(s)):
+            np.testing.assert_allclose(generated, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max(),
+                                       err_msg=f"{name} of arm {k + 1}")
