@@ -285,7 +285,9 @@ def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower,
 
 def take(rows, found, index):
     """The :class:`SlabRows` and :class:`Circuits` of m points at the points ``index`` (k,)
-    (repeats allowed)."""
+    (repeats allowed; ``index`` 0 .. m - 1 in order gives them as they are, uncopied)."""
+    if index.size == found.complete.size and np.array_equal(index, np.arange(index.size)):
+        return rows, found
     pointwise = lambda values, fields: values._replace(**{name: getattr(values, name)[index] for name in fields})
     return (pointwise(rows, ("offset", "u_coef", "x_coef", "G")),
             pointwise(found, ("complete", "offset", "u_coef", "x_coef", "per_ratio", "low", "high", "minors",
@@ -301,16 +303,36 @@ def half_planes(rows, found, kinematic=None):
 
     Half-planes that bound nothing (an infinite side) are 0 u + 0 x <= 1.
     """
-    offset, u_coef, x_coef = found.offset, found.u_coef, found.x_coef
-    per_ratio, low, high = found.per_ratio, found.low, found.high
-    planes = [np.stack([u_coef, x_coef, per_ratio + high - offset], axis=2),
-              np.stack([-u_coef, -x_coef, per_ratio - low + offset], axis=2)]
-    if kinematic is not None:
-        planes.append(kinematic)
-    planes = np.concatenate(planes, axis=1)
-    free = ~np.isfinite(planes[:, :, 2])
-    planes[free] = (0.0, 0.0, 1.0)
+    m, C = found.offset.shape
+    extra = np.zeros((m, 0, 3)) if kinematic is None else np.ascontiguousarray(kinematic, dtype=float)
+    planes = np.empty((m, 2 * C + extra.shape[1], 3))
+    _fill_planes(*(np.ascontiguousarray(values) for values in (
+        found.offset, found.u_coef, found.x_coef, found.per_ratio, found.low, found.high)), extra, planes)
     return planes
+
+
+@njit(cache=True)
+def _fill_planes(offset, u_coef, x_coef, per_ratio, low, high, extra, planes):
+    """planes (m, 2 C + H', 3): each circuit's upper side (its C planes first), then its lower
+    side, then the ``extra`` (m, H', 3); a plane with a non-finite c is 0 u + 0 x <= 1."""
+    m, C = offset.shape
+    for point in range(m):
+        for c in range(C):
+            _set_plane(planes, point, c, u_coef[point, c], x_coef[point, c],
+                       per_ratio[point, c] + high[point, c] - offset[point, c])
+            _set_plane(planes, point, C + c, -u_coef[point, c], -x_coef[point, c],
+                       per_ratio[point, c] - low[point, c] + offset[point, c])
+        for k in range(extra.shape[1]):
+            _set_plane(planes, point, 2 * C + k, extra[point, k, 0], extra[point, k, 1], extra[point, k, 2])
+
+
+@njit(cache=True)
+def _set_plane(planes, point, k, a, b, c):
+    """planes[point, k] = (a, b, c), or (0, 0, 1) if c is not finite (a side that bounds nothing)."""
+    if np.isfinite(c):
+        planes[point, k, 0], planes[point, k, 1], planes[point, k, 2] = a, b, c
+    else:
+        planes[point, k, 0], planes[point, k, 1], planes[point, k, 2] = 0.0, 0.0, 1.0
 
 
 def kinematic_planes(coefficients, limits):
@@ -380,16 +402,35 @@ def torque_ratios(rows, found, x, u):
 def _least_ratios(found, x, u):
     """The least ratio at each of m samples (:func:`torque_ratios`) and the circuit that bounds
     it there (m,; None if there are no circuits)."""
-    offset, u_coef, x_coef = found.offset, found.u_coef, found.x_coef
-    per_ratio, low, high = found.per_ratio, found.low, found.high
-    value = offset + u_coef * u[:, None] + x_coef * x[:, None]
-    over = np.maximum(value - high, low - value)  # how far the fixed rows leave to the torques
-    scale = FEASIBILITY_TOLERANCE * (np.abs(value) + np.abs(high) + np.abs(low) + 1.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(per_ratio > 0.0, over / np.where(per_ratio > 0.0, per_ratio, 1.0),
-                         np.where(over > scale, np.inf, 0.0))
-    ratio = np.where(np.isnan(ratio), 0.0, ratio)
-    if ratio.shape[1] == 0:
+    if found.offset.shape[1] == 0:
         return np.zeros(x.size), None
-    best = np.argmax(ratio, axis=1)
-    return np.maximum(ratio[np.arange(x.size), best], 0.0), best
+    return _ratios(*(np.ascontiguousarray(values) for values in (
+        found.offset, found.u_coef, found.x_coef, found.per_ratio, found.low, found.high)),
+        np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(u, dtype=float))
+
+
+@njit(cache=True)
+def _ratios(offset, u_coef, x_coef, per_ratio, low, high, x, u):
+    """:func:`_least_ratios` over circuits' sums (m, C >= 1): each circuit asks rho of its value
+    v = offset + u_coef u + x_coef x, (max(v - high, low - v)) / per_ratio, or where it has no
+    torque rows (per_ratio 0) inf if v is outside [low, high] by more than the tolerance, else 0
+    (NaN counts as 0). The largest (the first of equals) and its circuit, rho at least 0."""
+    m, C = offset.shape
+    ratio, best = np.empty(m), np.empty(m, dtype=np.int64)
+    for point in range(m):
+        largest, chosen = -np.inf, 0
+        for c in range(C):
+            value = offset[point, c] + u_coef[point, c] * u[point] + x_coef[point, c] * x[point]
+            upper, lower = value - high[point, c], low[point, c] - value
+            over = upper if upper >= lower or upper != upper else lower  # np.maximum: NaN if either
+            if per_ratio[point, c] > 0.0:
+                rho = over / per_ratio[point, c]
+            else:
+                scale = FEASIBILITY_TOLERANCE * (abs(value) + abs(high[point, c]) + abs(low[point, c]) + 1.0)
+                rho = np.inf if over > scale else 0.0
+            if rho != rho:
+                rho = 0.0
+            if rho > largest:
+                largest, chosen = rho, c
+        ratio[point], best[point] = max(largest, 0.0), chosen
+    return ratio, best

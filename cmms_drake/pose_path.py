@@ -19,7 +19,6 @@ generalized velocity [w_WB; v_WBo] expressed in the world.
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose, PiecewiseQuaternionSlerp
 
@@ -87,6 +86,21 @@ class PosePath:
         return frames
 
 
+def _axis_rotations(axis, angles):
+    """The rotations by ``angles`` (m,), rad, about the unit ``axis`` (3,): shape (m, 3, 3)
+    (Rodrigues' formula, in the order of Eigen's AngleAxis::toRotationMatrix)."""
+    sine, cosine = np.sin(angles)[:, None] * axis, np.cos(angles)
+    turned = (1.0 - cosine)[:, None] * axis
+    R = np.empty((angles.size, 3, 3))
+    for i in range(3):
+        R[:, i, i] = turned[:, i] * axis[i] + cosine
+    for i, j, k in ((0, 1, 2), (0, 2, 1), (1, 2, 0)):
+        sign = 1.0 if (j - i) % 3 == 1 else -1.0  # R_ij = (1 - c) a_i a_j - sign s a_k
+        product = turned[:, i] * axis[j]
+        R[:, i, j], R[:, j, i] = product - sign * sine[:, k], product + sign * sine[:, k]
+    return R
+
+
 class LinearPosePath(PosePath):
     """p(s) = start + s (end - start) and R_WO(s) = R(axis, angle s) R_start (world axis).
 
@@ -112,8 +126,7 @@ class LinearPosePath(PosePath):
     def evaluate_many(self, s):
         s = np.asarray(s, dtype=float)
         m = s.size
-        R = np.array([AngleAxis(self.angle * value, self.axis).rotation() @ self.rotation_start
-                      for value in s]).reshape(m, 3, 3)
+        R = _axis_rotations(self.axis, self.angle * s.reshape(m)) @ self.rotation_start
         V = np.tile(np.concatenate([self.angle * self.axis, self.end - self.start]), (m, 1))
         return PosePoint(R, self.start + s[:, None] * (self.end - self.start), V, np.zeros((m, 6)))
 

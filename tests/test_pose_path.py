@@ -101,6 +101,9 @@ def test_linear_path_turns_rotation_start_about_world_axis():
     expected = AngleAxis(0.9 * 0.5, [0.0, 0.6, 0.8]).rotation() @ R0.matrix()
     np.testing.assert_allclose(path.pose(0.5).rotation().matrix(), expected, atol=1e-15)
     np.testing.assert_allclose(path.evaluate(0.0).R, R0.matrix(), atol=1e-15)
+    s = np.linspace(0.0, 1.0, 7)
+    expected = [AngleAxis(0.9 * value, [0.0, 0.6, 0.8]).rotation() @ R0.matrix() for value in s]
+    np.testing.assert_allclose(path.evaluate_many(s).R, expected, atol=1e-15)
 
 
 @pytest.mark.parametrize("R0", [2 * np.eye(3), np.diag([1.0, 1.0, -1.0]), np.full((3, 3), np.nan), np.eye(2)])
