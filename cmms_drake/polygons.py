@@ -1,6 +1,7 @@
 """Convex polygons in (u, x) = (sddot, sdot^2) and the planning questions on them, compiled.
 
-A polygon is its edges' lines a u + b x <= c (unit normals, counter-clockwise) with vertex k
+A polygon is its edges' lines a u + b x <= c (unit normals, counter-clockwise; a line's fourth
+entry is the index of the row that made it, -1 for the box's) with vertex k
 the meeting of lines k - 1 and k; a new vertex is always the meeting of two lines, never an
 interpolation between far vertices, so it is as exact as the lines. Sets start as the box
 |u| <= :data:`U_BOX`, 0 <= x <= ``x_max`` and are cut by half-planes one at a time
@@ -19,10 +20,12 @@ from numba import njit
 
 #: |sddot| (1/s^2) of the box every polygon starts from: a bound there means "unbounded".
 U_BOX = 1e12
+#: Entries of a polygon's line: a, b, c and the index of the row that made it.
+_LINE = 4
 #: Relative tolerance of "on the line" when cutting.
 _TOLERANCE = 1e-13
-#: The ``near`` and ``part`` of :func:`_cut_all` that take every row.
-_ALL = ((0.0, 0.0, 0.0, 0.0), np.int64(0))
+#: The ``marks`` and ``want`` of :func:`_cut_all` that take every row.
+_ALL = (np.zeros(1, dtype=np.bool_), np.int64(2))
 
 
 @njit(cache=True, error_model="numpy")
@@ -54,9 +57,10 @@ def _crossing(lines, verts, distance, k, nxt, a, b, c):
 
 
 @njit(cache=True, error_model="numpy")
-def _cut(lines, verts, count, a, b, c, out_lines, out_verts, distance):
+def _cut(lines, verts, count, a, b, c, source, out_lines, out_verts, distance):
     """The polygon (``count`` lines and vertices) cut by a u + b x <= c into ``out_*``; its count
-    (0: empty). Returns -1 if the half-plane holds the whole polygon (``out_*`` untouched).
+    (0: empty), the cut's edge made by row ``source``. Returns -1 if the half-plane holds the
+    whole polygon (``out_*`` untouched).
     ``distance`` is scratch space for ``count`` values."""
     norm = np.sqrt(a * a + b * b)
     if norm == 0.0:
@@ -84,7 +88,7 @@ def _cut(lines, verts, count, a, b, c, out_lines, out_verts, distance):
             _copy_row(out_verts, m, verts, k)
             m += 1
             if distance[nxt] > 0.0:  # the edge k leaves: the cut line follows it
-                out_lines[m, 0], out_lines[m, 1], out_lines[m, 2] = a, b, c
+                out_lines[m, 0], out_lines[m, 1], out_lines[m, 2], out_lines[m, 3] = a, b, c, source
                 out_verts[m, 0], out_verts[m, 1] = _crossing(lines, verts, distance, k, nxt, a, b, c)
                 m += 1
         elif distance[nxt] <= 0.0:  # the edge k enters: it starts on the cut line
@@ -101,6 +105,8 @@ def _box(lines, verts, x_max):
     lines[1, 0], lines[1, 1], lines[1, 2] = 1.0, 0.0, U_BOX  # u <= U
     lines[2, 0], lines[2, 1], lines[2, 2] = 0.0, 1.0, x_max  # x <= x_max
     lines[3, 0], lines[3, 1], lines[3, 2] = -1.0, 0.0, U_BOX  # u >= -U
+    for k in range(4):
+        lines[k, 3] = -1.0  # made by no row
     verts[0, 0], verts[0, 1] = -U_BOX, 0.0
     verts[1, 0], verts[1, 1] = U_BOX, 0.0
     verts[2, 0], verts[2, 1] = U_BOX, x_max
@@ -109,24 +115,23 @@ def _box(lines, verts, x_max):
 
 
 @njit(cache=True, error_model="numpy")
-def _cut_all(lines, verts, count, planes, rows, shear, scratch_lines, scratch_verts, distance, near, part):
+def _cut_all(lines, verts, count, planes, rows, shear, scratch_lines, scratch_verts, distance, marks, want):
     """Cut the polygon in place by the first ``rows`` rows a u + b x <= c of ``planes`` (H, 3),
     taken at (u, x + shear u); returns the count. A row that holds on the polygon's bounding box
-    holds on the polygon: it is passed over without looking at the vertices. ``part`` 1 takes
-    only the rows that reach into the box ``near`` (u_low, u_high, x_low, x_high), 2 only the
-    others, 0 all (:data:`_ALL`). ``scratch_*`` and ``distance`` are work space of the polygon's
-    capacity. (Callers pass ``part`` as an int64, not a literal: one compilation serves all.)"""
+    holds on the polygon: it is passed over without looking at the vertices. ``want`` 1 takes
+    only the rows j with ``marks[j]``, 0 only the others, 2 all (:data:`_ALL`). ``scratch_*``
+    and ``distance`` are work space of the polygon's capacity. (Callers pass ``want`` as an
+    int64, not a literal: one compilation serves all.)"""
     if count == 0:
         return 0
     u_low, u_high, x_low, x_high = _bounding_box(verts, count)
     for j in range(rows):
-        a, b, c = planes[j, 0] + shear * planes[j, 1], planes[j, 1], planes[j, 2]
-        if part != 0 and (a * (near[1] if a > 0.0 else near[0]) + b * (near[3] if b > 0.0 else near[2]) >= c) \
-                != (part == 1):
+        if want != 2 and marks[j] != (want == 1):
             continue
+        a, b, c = planes[j, 0] + shear * planes[j, 1], planes[j, 1], planes[j, 2]
         if a * (u_high if a > 0.0 else u_low) + b * (x_high if b > 0.0 else x_low) < c:
             continue
-        m = _cut(lines, verts, count, a, b, c, scratch_lines, scratch_verts, distance)
+        m = _cut(lines, verts, count, a, b, c, float(j), scratch_lines, scratch_verts, distance)
         if m == -1:
             continue
         count = m
@@ -136,6 +141,30 @@ def _cut_all(lines, verts, count, planes, rows, shear, scratch_lines, scratch_ve
             break
         u_low, u_high, x_low, x_high = _bounding_box(verts, count)
     return count
+
+
+@njit(cache=True, error_model="numpy")
+def _touches(planes, j, verts, count):
+    """Whether row j of ``planes`` may cut the polygon (``count`` vertices): False only where it
+    holds at every vertex by a margin (1e-12 of the terms, far above :func:`_cut`'s tolerance,
+    so that :func:`_cut` would leave this polygon and any within it as they are)."""
+    a, b, c = planes[j, 0], planes[j, 1], planes[j, 2]
+    for k in range(count):
+        u, x = verts[k, 0], verts[k, 1]
+        if not (a * u + b * x - c < -1e-12 * (abs(a * u) + abs(b * x) + abs(c))):
+            return True
+    return False
+
+
+@njit(cache=True, error_model="numpy")
+def _reaching(planes, rows, box, marks):
+    """marks[j] = whether row j of ``planes`` may cut into ``box`` (u_low, u_high, x_low, x_high):
+    not (its largest a u + b x there < c), the test of :func:`_cut_all` in one branch-free loop.
+    A row unmarked holds on the box, so on every polygon within it."""
+    u_low, u_high, x_low, x_high = box
+    for j in range(rows):
+        a, b = planes[j, 0], planes[j, 1]
+        marks[j] = not (max(a * u_low, a * u_high) + max(b * x_low, b * x_high) < planes[j, 2])
 
 
 @njit(cache=True, error_model="numpy")
@@ -157,7 +186,7 @@ def _stored(out_lines, out_verts, i, lines, verts, count):
     if count > capacity:
         capacity = max(2 * capacity, count)
         m = out_lines.shape[0]
-        grown_lines, grown_verts = np.zeros((m, capacity, 3)), np.zeros((m, capacity, 2))
+        grown_lines, grown_verts = np.zeros((m, capacity, _LINE)), np.zeros((m, capacity, 2))
         for k in range(i):
             _copy_rows(grown_lines[k], out_lines[k], out_lines.shape[1])
             _copy_rows(grown_verts[k], out_verts[k], out_lines.shape[1])
@@ -177,25 +206,34 @@ def polygons(planes, x_max):
     """Each point's polygon: the box cut by its half-planes ``planes`` (m, H, 3).
 
     Returns:
-        lines (m, L, 3), vertices (m, L, 2) and counts (m,) (0 where the set is empty), L the
+        lines (m, L, 4), vertices (m, L, 2) and counts (m,) (0 where the set is empty), L the
         most edges of any polygon or more.
     """
     m, H = planes.shape[0], planes.shape[1]
     capacity = H + 4
-    out_lines, out_verts = np.zeros((m, min(capacity, _ROOM), 3)), np.zeros((m, min(capacity, _ROOM), 2))
+    out_lines, out_verts = np.zeros((m, min(capacity, _ROOM), _LINE)), np.zeros((m, min(capacity, _ROOM), 2))
     counts = np.zeros(m, dtype=np.int64)
-    lines, verts = np.empty((capacity, 3)), np.empty((capacity, 2))
-    scratch_lines, scratch_verts, distance = np.empty((capacity, 3)), np.empty((capacity, 2)), np.empty(capacity)
+    lines, verts = np.empty((capacity, _LINE)), np.empty((capacity, 2))
+    scratch_lines, scratch_verts, distance = np.empty((capacity, _LINE)), np.empty((capacity, 2)), np.empty(capacity)
+    made, rest = np.zeros(H, dtype=np.bool_), np.empty(H, dtype=np.bool_)
     for i in range(m):
         count = _box(lines, verts, x_max)
-        # the previous point's polygon is nearly this one: the planes that reach into its bounding
-        # box cut first, and the bounding-box test then passes over most of the others (the first
-        # point takes its own box: the planes that hold on all of it cut nothing anyway)
-        previous = i > 0 and counts[i - 1] > 0
-        near = _bounding_box(out_verts[i - 1], counts[i - 1]) if previous else _bounding_box(verts, count)
-        for part in (np.int64(1), np.int64(2)):
-            count = _cut_all(lines, verts, count, planes[i], H, 0.0, scratch_lines, scratch_verts, distance, near,
-                             part)
+        # the previous point's polygon is nearly this one: the rows that made its edges cut first;
+        # of the others only those that reach into the polygon left then may cut (the first
+        # point takes all rows in turn)
+        for j in range(H):
+            made[j] = False
+        for k in range(counts[i - 1] if i > 0 else 0):
+            if out_lines[i - 1, k, 3] >= 0.0:
+                made[int(out_lines[i - 1, k, 3])] = True
+        count = _cut_all(lines, verts, count, planes[i], H, 0.0, scratch_lines, scratch_verts, distance, made,
+                         np.int64(1))
+        if count > 0:
+            _reaching(planes[i], H, _bounding_box(verts, count), rest)
+            for j in range(H):
+                rest[j] = rest[j] and not made[j] and _touches(planes[i], j, verts, count)
+            count = _cut_all(lines, verts, count, planes[i], H, 0.0, scratch_lines, scratch_verts, distance, rest,
+                             np.int64(1))
         counts[i] = count
         out_lines, out_verts = _stored(out_lines, out_verts, i, lines, verts, count)
     return out_lines, out_verts, counts
@@ -207,10 +245,10 @@ def stage_polygons(lines, verts, counts, deltas):
     i < m - 1 (the last stays as it is). Same layout as :func:`polygons`."""
     m, L = lines.shape[0], lines.shape[1]
     capacity = 2 * L
-    out_lines, out_verts = np.zeros((m, L, 3)), np.zeros((m, L, 2))
+    out_lines, out_verts = np.zeros((m, L, _LINE)), np.zeros((m, L, 2))
     out_counts = np.zeros(m, dtype=np.int64)
-    work_lines, work_verts = np.empty((capacity, 3)), np.empty((capacity, 2))
-    scratch_lines, scratch_verts, distance = np.empty((capacity, 3)), np.empty((capacity, 2)), np.empty(capacity)
+    work_lines, work_verts = np.empty((capacity, _LINE)), np.empty((capacity, 2))
+    scratch_lines, scratch_verts, distance = np.empty((capacity, _LINE)), np.empty((capacity, 2)), np.empty(capacity)
     for i in range(m):
         count = counts[i]
         _copy_rows(work_lines, lines[i], count)
@@ -233,7 +271,7 @@ def x_extent(lines, verts, count, delta, low, high):
 def _work_space(capacity):
     """Work space for :func:`_x_extent` on polygons of up to ``capacity`` - 2 edges: the cut copy's
     lines and vertices, the cuts' scratch lines and vertices, the distances and the band."""
-    return (np.empty((capacity, 3)), np.empty((capacity, 2)), np.empty((capacity, 3)), np.empty((capacity, 2)),
+    return (np.empty((capacity, _LINE)), np.empty((capacity, 2)), np.empty((capacity, _LINE)), np.empty((capacity, 2)),
             np.empty(capacity), np.empty((2, 3)))
 
 
