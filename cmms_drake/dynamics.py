@@ -146,10 +146,10 @@ class CoefficientSeries(Sequence):
         index = np.asarray(index, dtype=int)
         return self._mapped(lambda values: values[index])
 
-    def merged(self, other, order):
-        """The points of this series, then those of ``other``, taken at ``order`` (indices
-        into both)."""
-        return self._mapped(lambda mine, theirs: np.concatenate([mine, theirs])[order], other)
+    def merged(self, others, order):
+        """The points of this series, then those of each of ``others`` (a sequence of series),
+        taken at ``order`` (indices into them all)."""
+        return self._mapped(lambda *parts: np.concatenate(parts)[order], *others)
 
     def _mapped(self, function, *others):
         """The series whose every field (each arm's J too) is ``function`` of this series' and

@@ -13,7 +13,6 @@ limit; they are built on first use.
 import functools
 
 import numpy as np
-from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
 from cmms_drake import circuits
@@ -246,22 +245,41 @@ class Plan:
         with self.problem.lock:
             coefficients = self.problem.dynamics.evaluate_many(samples[1])
             wrenches = self._wrenches_at_samples(coefficients, samples)
+            ratios = self._torque_ratios_with(coefficients, samples, wrenches)
+            # the added samples' coefficients are joined once, at the end: pieces[0], then those
+            # added in each round, in the order ``source`` (indices into them all)
+            pieces, source = [coefficients], np.arange(samples[0].size)
             fresh = np.ones(samples[0].size, dtype=bool)
             for _ in range(MAX_SAMPLE_HALVINGS):
-                after, added, added_coefficients = self._halvings(samples, coefficients, wrenches, fresh)
+                after, added, added_coefficients = self._halvings(samples, ratios, wrenches, fresh)
                 added_wrenches = self._wrenches_at_samples(added_coefficients, added) if after.size else []
                 keep = np.flatnonzero([F is not None for F in added_wrenches])  # (none: the neighbours' line)
                 if not keep.size:
                     break
                 after, added, added_coefficients = after[keep], tuple(part[keep] for part in added), \
                     added_coefficients.take(keep)
+                added_wrenches = [added_wrenches[k] for k in keep]
                 order = np.argsort(np.concatenate([np.arange(samples[0].size), after + 0.5]), kind="stable")
-                joined = wrenches + [added_wrenches[k] for k in keep]
+                joined = wrenches + added_wrenches
                 wrenches = [joined[k] for k in order]
+                ratios = np.concatenate([ratios, self._torque_ratios_with(added_coefficients, added, added_wrenches)])[order]
                 fresh = np.concatenate([np.zeros(samples[0].size, dtype=bool), np.ones(after.size, dtype=bool)])[order]
                 samples = tuple(np.concatenate(parts)[order] for parts in zip(samples, added))
-                coefficients = coefficients.merged(added_coefficients, order)
+                source = np.concatenate([source, sum(len(piece) for piece in pieces) + np.arange(keep.size)])[order]
+                pieces.append(added_coefficients)
+            coefficients = pieces[0].merged(pieces[1:], source) if len(pieces) > 1 else coefficients
         return samples, coefficients, wrenches
+
+    def _torque_ratios_with(self, coefficients, samples, wrenches):
+        """tau_j / limit_j (M, n) at the samples (their coefficients; ``wrenches`` (K, 6) at each,
+        NaN rows where None)."""
+        sdot, u = samples[2], samples[3]
+        missing = np.array([F is None for F in wrenches], dtype=bool)
+        shape = (len(wrenches), len(self.problem.dynamics.slices), 6)
+        W = np.array([np.zeros(shape[1:]) if F is None else F for F in wrenches]).reshape(shape)
+        ratios = coefficients.arm_torques(sdot, u, W) / self.problem.torque_limits
+        ratios[missing] = np.nan
+        return ratios
 
     def _wrenches_at_samples(self, coefficients, samples):
         """The wrenches (K, 6) at each sample (None where there are none), a list: see :meth:`wrenches_at`."""
@@ -276,10 +294,11 @@ class Plan:
         F = coefficients.required_wrench(sdot, u)[:, None, :] / internal.shape[1] + internal
         return [F[k] if found[k] else self._lpp_wrenches(coefficients[k], sdot[k], u[k]) for k in range(sdot.size)]
 
-    def _halvings(self, samples, coefficients, wrenches, fresh):
+    def _halvings(self, samples, ratios, wrenches, fresh):
         """Where the wrench trajectory needs a sample between two neighbours of one stage, one of
-        them ``fresh`` (M,) (the others were seen before): the first sample's index (k,), the samples
-        at the middles in time (times, s, sdot, sddot, stage, each (k,)) and their coefficients."""
+        them ``fresh`` (M,) (the others were seen before; ``ratios`` (M, n) their torques per unit
+        limit): the first sample's index (k,), the samples at the middles in time (times, s, sdot,
+        sddot, stage, each (k,)) and their coefficients."""
         times, _, sdot, u, stage = samples
         pairs = np.flatnonzero((stage[1:] == stage[:-1]) & (np.diff(times) > 1e-12) & (fresh[1:] | fresh[:-1]))
         pairs = pairs[[wrenches[k] is not None and wrenches[k + 1] is not None for k in pairs]]
@@ -292,9 +311,8 @@ class Plan:
         F_next = np.array([wrenches[k + 1] for k in pairs]).reshape(F.shape)
         limits = self.problem.torque_limits
         scaled = lambda c, sd, uu, W: c.arm_torques(sd, uu, W) / limits
-        start = scaled(coefficients.take(pairs), sdot[pairs], u[pairs], F)
-        end = scaled(coefficients.take(pairs + 1), sdot[pairs + 1], u[pairs], F_next)
-        largest = lambda ratios: np.abs(ratios).max(axis=1, initial=0.0)
+        start, end = ratios[pairs], ratios[pairs + 1]
+        largest = lambda values: np.abs(values).max(axis=1, initial=0.0)
         passing = largest(scaled(added_coefficients, added[2], added[3], 0.5 * (F + F_next))) > \
             np.maximum(np.maximum(largest(start), largest(end)), 1.0) + SAMPLE_TOLERANCE
         steep = largest(end - start) > TORQUE_RESOLUTION
@@ -420,14 +438,13 @@ def _piecewise_linear(times, values, stage):
     """Linear between consecutive samples of a stage, with a jump where a stage ends.
 
     ``times`` (M,) holds each stage's samples, ends included, ``stage`` (M,) the
-    stage of each; ``values`` (M, n).
+    stage of each; ``values`` (M, n). Each stage is one ``FirstOrderHold``, joined in time.
     """
-    starts = np.flatnonzero(stage[1:] == stage[:-1])
-    rows = values.shape[1]
-    segments = []
-    for k in starts:
-        h = times[k + 1] - times[k]
-        slope = (values[k + 1] - values[k]) / h if h > 0 else np.zeros(rows)
-        segments.append(np.array([[Polynomial(np.array([values[k, r], slope[r]]))] for r in range(rows)]))
-    breaks = np.append(times[starts], times[-1])
-    return PiecewisePolynomial(segments, list(breaks))
+    result = None
+    for piece in np.split(np.arange(times.size), np.flatnonzero(np.diff(stage)) + 1):
+        part = PiecewisePolynomial.FirstOrderHold(times[piece], values[piece].T)
+        if result is None:
+            result = part
+        else:
+            result.ConcatenateInTime(part)
+    return result
