@@ -153,12 +153,13 @@ class CmmsProblem:
         return self._program(("ratio", shares), TorqueRatioProgram, shares)
 
     def _program(self, key, kind, shares, **options):
-        if key not in self._programs:
-            split = None if shares is None else (np.array(shares), self.internal_wrench)
-            self._programs[key] = kind(self.torque_limits, self.dynamics.slices, self._internal_bounds,
-                                       soft_contact=self.system.contact == "soft",
-                                       load_split=split, **options)
-        return self._programs[key]
+        with self.lock:  # (built on first use, which may come from any thread)
+            if key not in self._programs:
+                split = None if shares is None else (np.array(shares), self.internal_wrench)
+                self._programs[key] = kind(self.torque_limits, self.dynamics.slices, self._internal_bounds,
+                                           soft_contact=self.system.contact == "soft",
+                                           load_split=split, **options)
+            return self._programs[key]
 
     def shares(self, alpha):
         """The K load shares of ``alpha`` (see :func:`check_alpha`) as a tuple."""

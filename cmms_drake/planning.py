@@ -56,11 +56,10 @@ def build_stages(problem, method, gridpoints, discretization="interpolation", al
     interpolation = discretization == "interpolation"
     N = len(gridpoints) - 1
     if method == "lpp":
-        point, stage = problem.lpp(alpha), problem.lpp(alpha, interpolation=interpolation)
-
-        def lp_stage(i):
-            return LppStage(stage if i < N else point, coefficients[i],
-                            coefficients[i + 1] if interpolation and i < N else None, deltas[i], alpha)
+        def lp_stage(i):  # (the LPs are built on first use: polygon stages ask only to explain)
+            program = problem.lpp(alpha, interpolation=interpolation) if i < N else problem.lpp(alpha)
+            return LppStage(program, coefficients[i], coefficients[i + 1] if interpolation and i < N else None,
+                            deltas[i], alpha)
         planes = problem.lpp_half_planes(coefficients) if alpha is None else None
         if planes is not None:
             return polygon_stages(planes, deltas, interpolation, lp_stage)
