@@ -384,11 +384,24 @@ class PathDynamics:
         path's derivatives come from ``self.pose_path``.
         """
         c = coefficients
-        points = self.pose_path.evaluate_many([c.s])
-        V1, V2 = self._path_velocities(points, c.dq[None], c.ddq[None])
-        self._set_positions(context, c.q, RigidTransform(RotationMatrix(points.R[0]), points.p[0]))
-        self.plant.SetVelocities(context, V1[0] * sdot)
-        return V1[0] * sddot + V2[0] * sdot ** 2
+        R, p, v, vdot = self.motions(np.array([c.s]), c.dq[None], c.ddq[None], np.array([sdot]), np.array([sddot]))
+        self.set_state(context, c.q, R[0], p[0], v[0])
+        return vdot[0]
+
+    def motions(self, s, dq, ddq, sdot, sddot):
+        """The plant's motions at m path points s (m,) with the joint path's q', q'' (m, n)
+        there, moving at sdot, sddot (m,): the object's poses X_WO (R (m, 3, 3), p (m, 3), m),
+        the velocities v (m, nv) and accelerations vdot (m, nv)."""
+        points = self.pose_path.evaluate_many(s)
+        V1, V2 = self._path_velocities(points, dq, ddq)
+        sdot, sddot = sdot[:, None], sddot[:, None]
+        return points.R, points.p, V1 * sdot, V1 * sddot + V2 * sdot ** 2
+
+    def set_state(self, context, q, R, p, v):
+        """Set the arms' joints q (n,), the object's pose (R (3, 3), p (3,)) and the plant's
+        velocities v (nv,) in ``context``."""
+        self._set_positions(context, q, RigidTransform(RotationMatrix(R), p))
+        self.plant.SetVelocities(context, v)
 
     def _path_velocities(self, points, dq, ddq):
         """d(v)/ds and d^2(v)/ds^2 of the plant's generalized velocities, each (m, nv)."""

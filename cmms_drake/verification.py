@@ -60,8 +60,10 @@ def check_plan(plan, resolution=10):
         coefficients = dynamics.evaluate_many(s)
         wrenches = [plan.wrenches.value(t).reshape(-1, 6) for t in times]
     context = plant.CreateDefaultContext()  # this check's own: threads may share the plan
+    R, p, v, vdots = dynamics.motions(coefficients.s, coefficients.dq, coefficients.ddq, sdot, sddot)
     for k, c in enumerate(coefficients):
-        vdot = dynamics.set_motion(context, c, sdot[k], sddot[k])
+        dynamics.set_state(context, c.q, R[k], p[k], v[k])
+        vdot = vdots[k]
         dq.append(c.dq)
         ddq.append(c.ddq)
         plant.CalcForceElementsContribution(context, forces)
