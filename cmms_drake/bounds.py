@@ -66,6 +66,8 @@ class CmmsProblem:
         self._internal_bounds = (check_internal_bounds(internal_force_bounds, self.system.num_arms)
                                  if internal_force_bounds is not None else self.system.internal_force_limits)
         self._programs = {}
+        self._internal_circuits = (None if self._internal_bounds is None else
+                                   circuits.internal_circuits(self.system.num_arms, self._internal_bounds))
         self.internal_wrench = self.system.internal_wrenches
         self.kinematic_limits = KinematicLimits(self.limits.velocity, self.limits.acceleration)
         #: One lock for the problem's programs and its dynamics' context: a CmmsProblem may be
@@ -123,13 +125,11 @@ class CmmsProblem:
         sdot^2 = x, sddot = u (each (m,); torques free): (m,) bool, from the circuits of the
         internal-force rows alone (:func:`~cmms_drake.circuits.wrenches_exist`), or None where
         the LP must tell (soft contact, too many circuits)."""
-        if self.system.contact != "rigid":
+        if self.system.contact != "rigid" or self._internal_circuits is None:
             return None
-        K = self.system.num_arms
-        rows = circuits.internal_rows(self.dynamics.object_terms(s), K, self._internal_bounds)
-        if circuits.circuit_count(rows) > circuits.MAX_CIRCUITS:
-            return None
-        return circuits.wrenches_exist(rows, x, u)
+        terms = self.dynamics.object_terms(s)
+        P = terms.H * u[:, None] + terms.c_v * x[:, None] + terms.c_g  # eq. (6)
+        return circuits.wrenches_exist(self._internal_circuits, np.einsum("mij,mj->mi", terms.path_frame, P))
 
     def lpp_half_planes(self, coefficients):
         """LPP's admissible set at each point of ``coefficients`` as half-planes (m, H, 3) in

@@ -346,31 +346,56 @@ def kinematic_planes(coefficients, limits):
                            np.stack([-rows.a0, -rows.p0, -rows.lower], axis=2)], axis=1)
 
 
-def wrenches_exist(rows, x, u):
-    """Whether wrenches within the internal-force rows supply the object's motion at m samples
-    (torques free): the circuits of those rows alone hold, shape (m,) bool (sdot^2 = x, sddot = u).
+class InternalCircuits(NamedTuple):
+    """The circuits of the internal-force rows (12) alone, in the path frame's coordinates.
+
+    Row (arm i, component j) bounds component j of Lambda F_i (eq. 8), Lambda the same path frame
+    for every arm: in those coordinates the rows' G (the z of F_i = P / K + z_i) is one constant
+    matrix, so one set of circuits serves every point. A circuit's value at a point is
+    ``weights`` . (Lambda P), P the wrench the object needs (eq. 6).
+
+    Attributes:
+        weights: (C, 6) on Lambda P's components (f_t, f_n, f_b, m_t, m_n, m_b).
+        low, high: (C,) what the circuit's rows allow of its value, N or N m.
+    """
+
+    weights: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+
+
+def internal_circuits(K, internal_bounds):
+    """The :class:`InternalCircuits` of K arms' internal-force bounds (lower, upper), each (K, 6)
+    (infinite entries bound nothing), or None beyond :data:`MAX_CIRCUITS`."""
+    low, high = (np.asarray(x, dtype=float).ravel() for x in internal_bounds)
+    keep = np.flatnonzero(np.isfinite(low) | np.isfinite(high))
+    W = np.zeros((1, keep.size, 6 * K))  # row (arm i, component j): component j of F_i
+    W[0, np.arange(keep.size), keep] = 1.0
+    zero = np.zeros((1, keep.size))
+    rows = SlabRows(zero, zero, zero, W @ _internal_basis(K), low[keep], high[keep], np.full(keep.size, -1))
+    if circuit_count(rows) > MAX_CIRCUITS:
+        return None
+    found = circuits(rows._replace(G=_row_space(rows.G)))
+    count = found.support.shape[0]
+    weights = np.zeros((count, 6))
+    lam = found.weights(np.zeros(count, dtype=int), np.arange(count))  # (C, r + 1) on each circuit's rows
+    np.add.at(weights, (np.arange(count)[:, None], keep[found.support] % 6), lam / K)
+    return InternalCircuits(weights, found.low[0], found.high[0])
+
+
+def wrenches_exist(found, P_path):
+    """Whether wrenches within the internal-force limits supply the object's motion at m samples
+    (torques free): every circuit's value within what its rows allow (to FEASIBILITY_TOLERANCE
+    of their scale), shape (m,) bool.
 
     Args:
-        rows: :func:`internal_rows` at the m samples.
-        x, u: sdot^2 and sddot of each sample, shape (m,), 1/s^2.
-
-    Where the wrench directions turn with the path frame, the span of G over all points is
-    larger than at each; then the rank is taken per point (the points grouped by it)."""
-    exist = np.ones(x.size, dtype=bool)
-    if rows.G.shape[1] == 0:
-        return exist
-    spanned = rows._replace(G=_row_space(rows.G))
-    found = circuits(spanned)
-    if found.complete.all():
-        return np.isfinite(_least_ratios(found, x, u)[0])
-    U, S, _ = np.linalg.svd(rows.G, full_matrices=False)
-    ranks = (S > RANK_TOLERANCE * np.maximum(S[:, :1], 1e-300)).sum(axis=1)
-    for rank in np.unique(ranks):
-        at = np.flatnonzero(ranks == rank)
-        fixed = SlabRows(rows.offset[at], rows.u_coef[at], rows.x_coef[at], U[at, :, :rank] * S[at, None, :rank],
-                         rows.lower, rows.upper, rows.torque)
-        exist[at] = np.isfinite(_least_ratios(circuits(fixed), x[at], u[at])[0])
-    return exist
+        found: the :class:`InternalCircuits` of the limits.
+        P_path: Lambda P at the samples, (m, 6): the wrench each needs (eq. 6) in its path frame.
+    """
+    value = P_path @ found.weights.T
+    over = np.maximum(value - found.high, found.low - value)
+    scale = FEASIBILITY_TOLERANCE * (np.abs(value) + np.abs(found.high) + np.abs(found.low) + 1.0)
+    return ~np.any(over > scale, axis=1)
 
 
 def torque_ratios(rows, found, x, u):

@@ -1,5 +1,7 @@
 """LPP without an LP solver: the circuits' half-planes and polygons against the LP route."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.solvers import ClpSolver, MathematicalProgram
@@ -159,6 +161,31 @@ def test_wrenches_exist_as_the_lp_finds(turning):
     found = np.array([program.ratio(coefficients[k], x[k], u[k]) is not None for k in range(s.size)])
     np.testing.assert_array_equal(exist, found)
     assert 0 < found.sum() < s.size if turning else found.all()
+
+
+@pytest.mark.parametrize("arms", [1, 3])
+def test_wrenches_exist_as_the_lp_finds_for_other_arm_counts(arms):
+    """One arm (no internal wrench: the limits bound the wrench P itself) and three arms (circuits
+    of three rows), with the path frame turning: the closed form and the LP agree."""
+    limits = np.full((arms, 6), np.inf)
+    limits[:, 1], limits[:, 5] = 15.0, 4.0  # |f_n| and |m_b| of each arm
+    lower, upper = -limits, limits
+    if arms == 1:
+        base = three_planar_arms()
+        system = dataclasses.replace(base, arms=base.arms[:1], internal_wrenches=None,
+                                     internal_force_limits=(lower, upper))
+    else:
+        system = dataclasses.replace(three_planar_arms(), internal_force_limits=(lower, upper))
+    problem = CmmsProblem(system, path=TurningArc())
+    rng = np.random.default_rng(8)
+    s = rng.uniform(0.0, 1.0, 60)
+    coefficients = problem.dynamics.evaluate_many(s)
+    x, u = rng.uniform(0.0, 100.0, s.size), rng.uniform(-300.0, 300.0, s.size)
+    exist = problem.wrenches_exist(s, x, u)
+    program = problem.torque_ratio_program()
+    found = np.array([program.ratio(coefficients[k], x[k], u[k]) is not None for k in range(s.size)])
+    np.testing.assert_array_equal(exist, found)
+    assert 0 < found.sum() < s.size
 
 
 def _feasible_by_lp(rows, k, u, x):
