@@ -269,17 +269,20 @@ def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower,
                 largest = max(largest, abs(values[k]))
             if largest <= MINOR_TOLERANCE:
                 continue
+            at_offset = at_u = at_x = per_ratio = low = high = 0.0  # (in registers, written once)
             for k in range(size):
                 row = support[c, k]
                 w = values[k] / largest * scale[point, row]
-                sums[0, point, c] += w * offset[point, row]
-                sums[1, point, c] += w * u_coef[point, row]
-                sums[2, point, c] += w * x_coef[point, row]
+                at_offset += w * offset[point, row]
+                at_u += w * u_coef[point, row]
+                at_x += w * x_coef[point, row]
                 if torque[row] >= 0:
-                    sums[3, point, c] += abs(w) * upper[row]
+                    per_ratio += abs(w) * upper[row]
                 elif w != 0.0:
-                    sums[4, point, c] += min(w * lower[row], w * upper[row])
-                    sums[5, point, c] += max(w * lower[row], w * upper[row])
+                    low += min(w * lower[row], w * upper[row])
+                    high += max(w * lower[row], w * upper[row])
+            sums[0, point, c], sums[1, point, c], sums[2, point, c] = at_offset, at_u, at_x
+            sums[3, point, c], sums[4, point, c], sums[5, point, c] = per_ratio, low, high
     return sums
 
 
