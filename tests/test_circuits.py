@@ -146,21 +146,26 @@ def test_torque_ratios_equal_the_lp(problem):
         assert _close(excess[joints[k]], ratios[k], 1e-6) or found[0] == 0.0
 
 
+def _existence_as_the_lp_finds(problem, seed, x_max, u_max):
+    """problem.wrenches_exist at 60 random motions against the LP's verdicts, which it returns."""
+    rng = np.random.default_rng(seed)
+    s = rng.uniform(0.0, 1.0, 60)
+    coefficients = problem.dynamics.evaluate_many(s)
+    x, u = rng.uniform(0.0, x_max, s.size), rng.uniform(-u_max, u_max, s.size)
+    program = problem.torque_ratio_program()
+    found = np.array([program.ratio(coefficients[k], x[k], u[k]) is not None for k in range(s.size)])
+    np.testing.assert_array_equal(problem.wrenches_exist(s, x, u), found)
+    return found
+
+
 @pytest.mark.parametrize("turning", [True, False])
 def test_wrenches_exist_as_the_lp_finds(turning):
     """On a turning path the internal-force limits of 5.2 (|f_n|, |m_b| <= 10 per arm) cannot
     always supply P: the closed form and the LP agree on where (and on the straight path of 5.2,
     where the wrench directions do not turn, that they always can)."""
     problem = CmmsProblem(paper_scenario("5.2"), path=TurningArc() if turning else None)
-    rng = np.random.default_rng(5)
-    s = rng.uniform(0.0, 1.0, 60)
-    coefficients = problem.dynamics.evaluate_many(s)
-    x, u = rng.uniform(0.0, 400.0, s.size), rng.uniform(-800.0, 800.0, s.size)
-    exist = problem.wrenches_exist(s, x, u)
-    program = problem.torque_ratio_program()
-    found = np.array([program.ratio(coefficients[k], x[k], u[k]) is not None for k in range(s.size)])
-    np.testing.assert_array_equal(exist, found)
-    assert 0 < found.sum() < s.size if turning else found.all()
+    found = _existence_as_the_lp_finds(problem, 5, 400.0, 800.0)
+    assert 0 < found.sum() < found.size if turning else found.all()
 
 
 @pytest.mark.parametrize("arms", [1, 3])
@@ -169,23 +174,11 @@ def test_wrenches_exist_as_the_lp_finds_for_other_arm_counts(arms):
     of three rows), with the path frame turning: the closed form and the LP agree."""
     limits = np.full((arms, 6), np.inf)
     limits[:, 1], limits[:, 5] = 15.0, 4.0  # |f_n| and |m_b| of each arm
-    lower, upper = -limits, limits
-    if arms == 1:
-        base = three_planar_arms()
-        system = dataclasses.replace(base, arms=base.arms[:1], internal_wrenches=None,
-                                     internal_force_limits=(lower, upper))
-    else:
-        system = dataclasses.replace(three_planar_arms(), internal_force_limits=(lower, upper))
-    problem = CmmsProblem(system, path=TurningArc())
-    rng = np.random.default_rng(8)
-    s = rng.uniform(0.0, 1.0, 60)
-    coefficients = problem.dynamics.evaluate_many(s)
-    x, u = rng.uniform(0.0, 100.0, s.size), rng.uniform(-300.0, 300.0, s.size)
-    exist = problem.wrenches_exist(s, x, u)
-    program = problem.torque_ratio_program()
-    found = np.array([program.ratio(coefficients[k], x[k], u[k]) is not None for k in range(s.size)])
-    np.testing.assert_array_equal(exist, found)
-    assert 0 < found.sum() < s.size
+    three = three_planar_arms()
+    system = dataclasses.replace(three, arms=three.arms[:arms], internal_force_limits=(-limits, limits),
+                                 **({"internal_wrenches": None} if arms == 1 else {}))
+    found = _existence_as_the_lp_finds(CmmsProblem(system, path=TurningArc()), 8, 100.0, 300.0)
+    assert 0 < found.sum() < found.size
 
 
 def _feasible_by_lp(rows, k, u, x):
