@@ -8,9 +8,9 @@ and its ratio to Drake's Toppra on the alpha = 0 problem (the bar welded to arm 
 limits only) at the same gridpoints. Our plans include their torque check between
 gridpoints and plan()'s final checks (``torque_tolerance`` default) unless marked
 "unchecked". Then the UR5 pair's LPP against Drake's Toppra on its welded alpha = 1 problem,
-a plan of a scenario never seen before against a cached one, and the first plan() of a fresh
-process with and without the compiled kernels' cache. Machines are shared and noisy: read the
-ratios, not the times.
+a plan's trajectories after planning, a plan of a scenario never seen before against a cached
+one, and the first plan() of a fresh process with and without the compiled kernels' cache.
+Machines are shared and noisy: read the ratios, not the times.
 """
 
 import argparse
@@ -96,6 +96,22 @@ def spatial(repeats, N=100):
           f"ratio {lpp / reference:.2f}")
 
 
+def trajectories(repeats, N=100):
+    """A plan's trajectories after planning (what CmmsPlanner's output ports read): a fresh plan
+    each repeat, then its positions and torques (their samples' wrenches and halvings)."""
+    problem = CmmsProblem(paper_scenario("5.1"))
+    grid = np.linspace(0.0, 1.0, N)
+
+    def planned_and_read():
+        result = plan(problem.scenario, "lpp", gridpoints=grid, problem=problem)
+        return result.positions, result.torques
+
+    planning, both = median_times([lambda: plan(problem.scenario, "lpp", gridpoints=grid, problem=problem),
+                                   planned_and_read], repeats)
+    print(f"LPP, case 5.1, N = {N}: plan {1e3 * planning:.1f} ms; its positions and torque trajectories "
+          f"{1e3 * (both - planning):.1f} ms more")
+
+
 def new_scenarios(repeats, N=100):
     """plan() of a scenario seen for the first time (its problem built inside the call) against
     plan() with the problem cached, per method."""
@@ -133,6 +149,7 @@ def main():
     for case in PLANNERS:
         case_table(case, args.sizes, args.repeats)
     spatial(args.repeats)
+    trajectories(args.repeats)
     new_scenarios(args.repeats)
     first_plans()
 
