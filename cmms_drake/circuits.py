@@ -248,7 +248,7 @@ def circuits(rows):
     support, index, members, drops, starts = _subsets(count, rank)
     scale = _unit_rows(rows)
     minors = _minors(np.ascontiguousarray(rows.G * scale[:, :, None]), members, drops, starts)[:, starts[rank]:]
-    complete = np.abs(minors).max(axis=1) > MINOR_TOLERANCE if support.shape[0] else np.full(m, rank == count)
+    complete = np.abs(minors).max(axis=1) > MINOR_TOLERANCE  # (rows == r: the one minor, det G)
     sums = _circuit_terms(minors, index, support, scale, *(np.ascontiguousarray(values) for values in (
         rows.offset, rows.u_coef, rows.x_coef)), rows.lower, rows.upper, rows.torque)
     return Circuits(support, complete, *sums, minors, index, scale)
@@ -372,6 +372,8 @@ def internal_circuits(K, internal_bounds):
     (infinite entries bound nothing), or None beyond :data:`MAX_CIRCUITS`."""
     low, high = (np.asarray(x, dtype=float).ravel() for x in internal_bounds)
     keep = np.flatnonzero(np.isfinite(low) | np.isfinite(high))
+    if not keep.size:  # no finite bound: nothing to hold
+        return InternalCircuits(np.zeros((0, 6)), np.zeros(0), np.zeros(0))
     W = np.zeros((1, keep.size, 6 * K))  # row (arm i, component j): component j of F_i
     W[0, np.arange(keep.size), keep] = 1.0
     zero = np.zeros((1, keep.size))

@@ -262,7 +262,10 @@ class PathDynamics:
         if arm.planar_elbow_sign is not None and isinstance(self.pose_path.path, PlanarPosePath):
             return PlanarArmPath.made(self.pose_path.path, self.model.arm_geometry(k), arm.grasp, arm.planar_elbow_sign,
                                  arm.label(k))
-        kinematics = None if self._symbolic is None else self._symbolic.arm_kinematics(k, arm.grasp)
+        try:
+            kinematics = None if self._symbolic is None else self._symbolic.arm_kinematics(k, arm.grasp)
+        except CmmsError:  # (an expression without a numpy form: the plant answers, point by point)
+            kinematics = None
         return ContinuationJointPath(self.plant, self.model.arms[k], self.model.tips[k], arm.grasp,
                                      self.pose_path, arm.nominal_positions, arm.label(k), kinematics=kinematics)
 

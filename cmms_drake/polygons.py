@@ -164,7 +164,9 @@ def _reaching(planes, rows, box, marks):
     u_low, u_high, x_low, x_high = box
     for j in range(rows):
         a, b = planes[j, 0], planes[j, 1]
-        marks[j] = not (max(a * u_low, a * u_high) + max(b * x_low, b * x_high) < planes[j, 2])
+        # (max drops a NaN of inf * 0: a row with an infinite coefficient is always marked)
+        marks[j] = not (max(a * u_low, a * u_high) + max(b * x_low, b * x_high) < planes[j, 2]) or \
+            not (np.isfinite(a) and np.isfinite(b))
 
 
 @njit(cache=True, error_model="numpy")
@@ -242,7 +244,8 @@ def polygons(planes, x_max):
 @njit(cache=True, error_model="numpy")
 def stage_polygons(lines, verts, counts, deltas):
     """Interpolation stages: polygon i cut by polygon i + 1's edges at (u, x + 2 delta_i u), for
-    i < m - 1 (the last stays as it is). Same layout as :func:`polygons`."""
+    i < m - 1 (the last stays as it is). Same layout as :func:`polygons` (a line from polygon
+    i + 1 keeps as its fourth entry its index among that polygon's lines)."""
     m, L = lines.shape[0], lines.shape[1]
     capacity = 2 * L
     out_lines, out_verts = np.zeros((m, L, _LINE)), np.zeros((m, L, 2))

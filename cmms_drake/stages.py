@@ -404,7 +404,7 @@ class PolygonStages(_StageSequence):
     (:meth:`backward_pass`, :meth:`forward_pass`, the stage operations' own loops).
 
     Args:
-        lines, vertices, counts: the stages' polygons (:mod:`cmms_drake.polygons`), (N + 1, L, 3),
+        lines, vertices, counts: the stages' polygons (:mod:`cmms_drake.polygons`), (N + 1, L, 4),
             (N + 1, L, 2) and (N + 1,).
         deltas: s_{i+1} - s_i, shape (N + 1,) (0 last).
         explain: ``explain(i)`` returns the :class:`LppStage` of stage i (for its ``reason``).

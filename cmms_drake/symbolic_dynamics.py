@@ -167,6 +167,8 @@ class PlacedArmKinematics:
 
 _CACHE = {}
 _LOCK = threading.Lock()
+
+
 def _arm_function(arm, key, joint_names, tip_name, generate):
     """The cached function that ``generate`` (:func:`_generate`: an :class:`ArmFunction`;
     :func:`_generate_kinematics`: an :class:`ArmKinematicsFunction`) makes of ``arm`` (a

@@ -181,6 +181,51 @@ def test_wrenches_exist_as_the_lp_finds_for_other_arm_counts(arms):
     assert 0 < found.sum() < found.size
 
 
+def test_polygons_equal_the_cuts_by_every_row():
+    """polygons() cuts first by the rows that made the previous point's edges and passes over rows
+    that cannot reach what is left: random rows (repeated ones, NaN, infinite coefficients, rows
+    that empty the set) give the polygons of cutting by every row in turn."""
+    rng = np.random.default_rng(11)
+    planes = rng.normal(size=(40, 30, 3))
+    planes[:, :, 2] = np.abs(planes[:, :, 2]) + 0.1  # most rows hold at the origin
+    planes[5:, :10] = planes[:-5, :10]  # rows that made a neighbour's edges, again
+    planes[7, 3], planes[9, 4, 0], planes[12, 2, 2] = np.nan, np.inf, -5.0
+    planes[20, 6] = (0.0, 0.0, -1.0)  # an empty set
+    lines, verts, counts = polygons.polygons(planes, 50.0)
+    for i in range(planes.shape[0]):
+        one = polygons.polygons(planes[i:i + 1], 50.0)  # a single point: every row in turn
+        assert counts[i] == one[2][0]
+        np.testing.assert_array_equal(np.sort(verts[i, :counts[i]], axis=0), np.sort(one[1][0, :counts[i]], axis=0))
+    # u <= 0 makes point 0's edge; at point 1 a row with an infinite coefficient meets its
+    # bounding box's u = 0 (inf * 0): it is not passed over, and empties the set as a cut does
+    infinite = np.array([[[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0], [np.inf, 0.0, 1.0]]])
+    np.testing.assert_array_equal(polygons.polygons(infinite, 1.0)[2], [4, 0])
+
+
+def test_internal_bounds_all_infinite_bound_nothing():
+    """Internal-force bounds given but all infinite: the problem holds nothing more (case 5.2's
+    with them plans as 5.1, which has none) and every motion has wrenches."""
+    unbounded = (np.full(6, -np.inf), np.full(6, np.inf))
+    problem = CmmsProblem(paper_scenario("5.2"), internal_force_bounds=unbounded)
+    assert problem.wrenches_exist(np.linspace(0.0, 1.0, 5), np.full(5, 1e3), np.full(5, -1e3)).all()
+    expected = plan(paper_scenario("5.1"), "lpp").traversal_time
+    assert plan(problem.system, "lpp", problem=problem).traversal_time == expected
+
+
+def test_circuits_are_incomplete_where_a_point_has_less_rank():
+    """Three arms' internal-force rows alone (no torque limits) on a turning path: as many rows as
+    the rank of their span over all points, so no circuits, but each point's own rank is lower;
+    the circuits must not claim to be complete there (the LP answers)."""
+    limits = np.full((3, 6), np.inf)
+    limits[:, 1], limits[:, 5] = 15.0, 4.0
+    system = three_planar_arms(internal_force_limits=(-limits, limits), effort_limits=[[np.inf] * 3] * 3)
+    problem = CmmsProblem(system, path=TurningArc())
+    rows = problem.lpp_rows(problem.dynamics.evaluate_many(np.linspace(0.0, 1.0, 11)))
+    found = circuits.circuits(rows)
+    assert found.support.shape[0] == 0 and rows.G.shape[1] == rows.G.shape[2]
+    assert not found.complete.any()
+
+
 def _feasible_by_lp(rows, k, u, x):
     """Whether some z satisfies point k's slab rows at (u, x): an LP, for the Farkas cross-check."""
     prog = MathematicalProgram()
