@@ -100,7 +100,8 @@ def _roots(A, B, C):
 
 @njit(cache=True, error_model="numpy")
 def _candidates(a0, a1, b0, b1, lower, upper, kept, low, high):
-    """The candidate alphas (old.candidate_alphas), sorted and without repeats: shape (<= 4 m^2,).
+    """The candidate alphas (old.candidate_alphas), in no order and repeats kept (which
+    :func:`_best` allows for; a sort costs a fifth of the search): shape (<= 4 m^2,).
 
     old.py also takes roots up to 1e-12 outside the range and clips them in: copies of its ends,
     which are candidates anyway.
@@ -129,14 +130,7 @@ def _candidates(a0, a1, b0, b1, lower, upper, kept, low, high):
         if low <= alpha <= high:
             alphas[count] = alpha
             count += 1
-    alphas = alphas[:count]
-    alphas.sort()
-    unique = min(count, 1)
-    for k in range(1, count):
-        if alphas[k] != alphas[unique - 1]:
-            alphas[unique] = alphas[k]
-            unique += 1
-    return alphas[:unique]
+    return alphas[:count]
 
 
 @njit(cache=True, error_model="numpy")
@@ -162,8 +156,9 @@ def _envelopes(a0, a1, b0, b1, lower, upper, kept, alphas):
 
 @njit(cache=True, error_model="numpy")
 def _best(alphas, values, sign, count):
-    """Index of the alpha nearest 0.5 (the first on exact ties) among the first ``count`` whose
-    sign * value ties with the largest (old._best)."""
+    """Index of the alpha nearest 0.5 (the smallest of those as near: the first of them in
+    old.py's sorted candidates) among the first ``count`` whose sign * value ties with the
+    largest (old._best)."""
     best = -np.inf
     for k in range(count):
         best = max(best, sign * values[k])
@@ -171,8 +166,10 @@ def _best(alphas, values, sign, count):
     threshold = best - FEASIBILITY_TOLERANCE * max(1.0, abs(best)) if np.isfinite(best) else best
     chosen, distance = 0, np.inf
     for k in range(count):
-        if sign * values[k] >= threshold and abs(alphas[k] - 0.5) < distance:
-            chosen, distance = k, abs(alphas[k] - 0.5)
+        if sign * values[k] >= threshold:
+            nearness = abs(alphas[k] - 0.5)
+            if nearness < distance or (nearness == distance and alphas[k] < alphas[chosen]):
+                chosen, distance = k, nearness
     return chosen
 
 
