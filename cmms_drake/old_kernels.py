@@ -251,17 +251,19 @@ def alpha_interval(a0, a1, b0, b1, lower, upper, value, alpha_low, alpha_high):
 
 
 @njit(cache=True, error_model="numpy")
-def _with_bounds(a0, a1, b0, b1, lower, upper, low, high):
-    """The rows and, if ``low`` or ``high`` is finite, one more, low <= y <= high (old.bounded)."""
-    if not (np.isfinite(low) or np.isfinite(high)):
-        return a0, a1, b0, b1, lower, upper
-    n = a0.size
-    rows = np.zeros((6, n + 1))
-    for r in range(n):  # (element by element: an array assignment compiles numba's broadcasting)
-        rows[0, r], rows[1, r], rows[2, r], rows[3, r], rows[4, r], rows[5, r] = a0[r], a1[r], b0[r], b1[r], \
-            lower[r], upper[r]
-    rows[0, n], rows[4, n], rows[5, n] = 1.0, low, high
-    return rows[0], rows[1], rows[2], rows[3], rows[4], rows[5]
+def _y_rows(lower, upper, low, high):
+    """Rows (6, n, or n + 1 if ``low`` or ``high`` is finite) for the n limits ``lower``,
+    ``upper`` and, last, the row low <= y <= high (old.bounded): the limits and that row filled
+    in, the coefficients a0, a1, b0, b1 (rows 0 to 3) left for the caller (one array for all,
+    written element by element: an array assignment compiles numba's broadcasting)."""
+    n = lower.size
+    bounded = np.isfinite(low) or np.isfinite(high)
+    rows = np.zeros((6, n + 1 if bounded else n))
+    for r in range(n):
+        rows[4, r], rows[5, r] = lower[r], upper[r]
+    if bounded:
+        rows[0, n], rows[4, n], rows[5, n] = 1.0, low, high
+    return rows
 
 
 @njit(cache=True, error_model="numpy")
@@ -281,8 +283,10 @@ def extremes_at_speed(rows, x, low, high, alpha_low, alpha_high):
             upper) stacked, shape (8, n).
     """
     a0, a1, p0, p1, q0, q1, lower, upper = _fields(rows)
-    b0, b1 = p0 * x + q0, p1 * x + q1
-    return optimal_load_distribution(*_with_bounds(a0, a1, b0, b1, lower, upper, low, high), alpha_low, alpha_high)
+    y = _y_rows(lower, upper, low, high)
+    for r in range(a0.size):
+        y[0, r], y[1, r], y[2, r], y[3, r] = a0[r], a1[r], p0[r] * x + q0[r], p1[r] * x + q1[r]
+    return optimal_load_distribution(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high)
 
 
 @njit(cache=True, error_model="numpy")
@@ -291,8 +295,11 @@ def extremes_on_line(rows, delta, k, low, high, alpha_low, alpha_high):
     x + 2 delta u = k (old.on_line; delta > 0), with low <= sdot^2 <= high."""
     a0, a1, p0, p1, q0, q1, lower, upper = _fields(rows)
     h = 0.5 / delta
-    return optimal_load_distribution(*_with_bounds(p0 - h * a0, p1 - h * a1, q0 + h * k * a0, q1 + h * k * a1,
-                                                   lower, upper, low, high), alpha_low, alpha_high)
+    y = _y_rows(lower, upper, low, high)
+    for r in range(a0.size):
+        y[0, r], y[1, r] = p0[r] - h * a0[r], p1[r] - h * a1[r]
+        y[2, r], y[3, r] = q0[r] + h * k * a0[r], q1[r] + h * k * a1[r]
+    return optimal_load_distribution(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high)
 
 
 @njit(cache=True, error_model="numpy")
