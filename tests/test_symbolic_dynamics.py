@@ -270,3 +270,18 @@ def test_joint_paths_from_the_generated_kinematics_equal_the_plants():
         for name, generated, expected in zip(("q", "q'", "q''"), path.evaluate_many(s), plant_only.evaluate_many(s)):
             np.testing.assert_allclose(generated, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max(),
                                        err_msg=f"{name} of arm {k + 1}")
+    # threads asking one path at once get exactly the serial answers (the functions keep no state)
+    path, serial = dynamics.joint_path.arm_paths[0], dynamics.joint_path.arm_paths[0].evaluate_many(s)
+    results = [None] * 4
+
+    def work(slot):
+        results[slot] = path.evaluate_many(s)
+
+    threads = [threading.Thread(target=work, args=(slot,)) for slot in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for result in results:
+        for part, expected in zip(result, serial):
+            np.testing.assert_array_equal(part, expected)
