@@ -1,5 +1,4 @@
 import re
-import threading
 import time
 
 import numpy as np
@@ -14,6 +13,7 @@ from cmms_drake.errors import CmmsError, UnreachableError
 from cmms_drake.model import ARM_URL, add_package_path
 from cmms_drake.path import ObjectPath, PathPoint, StraightLinePath
 from cmms_drake.pose_path import LinearPosePath, PlanarPosePath, PosePath, PosePoint
+from threads import assert_threads_agree
 
 PLANAR_BASE = np.array([0.1, -0.2])  # paper (x, y) of the planar arm's base, m
 LINK = 1.0
@@ -374,19 +374,7 @@ def test_evaluate_many_is_fast_and_thread_safe():
     start = time.perf_counter()
     expected = joint_path.evaluate_many(s)
     assert time.perf_counter() - start < 0.5
-    results = [None] * 4
-
-    def work(i):
-        results[i] = joint_path.evaluate_many(s)
-
-    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
-    for result in results:
-        for part, reference in zip(result, expected):
-            np.testing.assert_array_equal(part, reference)
+    assert_threads_agree(lambda: joint_path.evaluate_many(s), expected)
 
 
 def test_newton_steps_solve_square_jacobians_and_fall_back_to_the_svd():

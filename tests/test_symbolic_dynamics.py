@@ -14,6 +14,7 @@ from cmms_drake import (Arm, CarriedObject, CmmsError, CmmsProblem, CooperativeS
 from cmms_drake import symbolic_dynamics
 from cmms_drake.continuation import ContinuationJointPath
 from cmms_drake.symbolic_dynamics import SymbolicCoefficients, clear_cache
+from threads import assert_threads_agree
 
 #: A spatial arm: revolute joints about z, y and y, a prismatic joint along x, revolute joints
 #: about x and a skew axis; rotated joint frames, off-diagonal inertias, a rotor inertia.
@@ -271,17 +272,5 @@ def test_joint_paths_from_the_generated_kinematics_equal_the_plants():
             np.testing.assert_allclose(generated, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max(),
                                        err_msg=f"{name} of arm {k + 1}")
     # threads asking one path at once get exactly the serial answers (the functions keep no state)
-    path, serial = dynamics.joint_path.arm_paths[0], dynamics.joint_path.arm_paths[0].evaluate_many(s)
-    results = [None] * 4
-
-    def work(slot):
-        results[slot] = path.evaluate_many(s)
-
-    threads = [threading.Thread(target=work, args=(slot,)) for slot in range(4)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
-    for result in results:
-        for part, expected in zip(result, serial):
-            np.testing.assert_array_equal(part, expected)
+    path = dynamics.joint_path.arm_paths[0]
+    assert_threads_agree(lambda: path.evaluate_many(s), path.evaluate_many(s))
