@@ -10,7 +10,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from cmms_drake.dynamics import PathDynamics, check_speed
+from cmms_drake.dynamics import PathDynamics, check_speed, required_wrench
 from cmms_drake.errors import CmmsError, InfeasibleError, plain
 from cmms_drake.lpp import LeastInternalProgram, LppProblem, TorqueRatioProgram
 from cmms_drake.model import joint_limits
@@ -120,15 +120,15 @@ class CmmsProblem:
         found = circuits.circuits(rows)
         return (rows, found) if found.complete.all() else None
 
-    def wrenches_exist(self, s, x, u):
+    def wrenches_exist(self, s, sdot, u):
         """Whether wrenches within the internal-force limits supply the object's motion at s,
-        sdot^2 = x, sddot = u (each (m,); torques free): (m,) bool, from the circuits of the
-        internal-force rows alone (:func:`~cmms_drake.circuits.wrenches_exist`), or None where
-        the LP must tell (soft contact, too many circuits)."""
+        sdot (1/s), sddot = u (1/s^2) (each (m,); torques free): (m,) bool, from the circuits of
+        the internal-force rows alone (:func:`~cmms_drake.circuits.wrenches_exist`), or None
+        where the LP must tell (soft contact, too many circuits)."""
         if self.system.contact != "rigid" or self._internal_circuits is None:
             return None
         terms = self.dynamics.object_terms(s)
-        P = terms.H * u[:, None] + terms.c_v * x[:, None] + terms.c_g  # eq. (6)
+        P = required_wrench(terms, sdot, u)
         return circuits.wrenches_exist(self._internal_circuits, np.einsum("mij,mj->mi", terms.path_frame, P))
 
     def lpp_half_planes(self, coefficients):

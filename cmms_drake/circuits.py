@@ -390,17 +390,17 @@ def internal_circuits(K, internal_bounds):
 
 def wrenches_exist(found, P_path):
     """Whether wrenches within the internal-force limits supply the object's motion at m samples
-    (torques free): every circuit's value within what its rows allow (to FEASIBILITY_TOLERANCE
-    of their scale), shape (m,) bool.
+    (torques free): every circuit's value within what its rows allow, shape (m,) bool (the test
+    :func:`torque_ratios` makes of a circuit without torque rows, to FEASIBILITY_TOLERANCE).
 
     Args:
         found: the :class:`InternalCircuits` of the limits.
         P_path: Lambda P at the samples, (m, 6): the wrench each needs (eq. 6) in its path frame.
     """
-    value = P_path @ found.weights.T
-    over = np.maximum(value - found.high, found.low - value)
-    scale = FEASIBILITY_TOLERANCE * (np.abs(value) + np.abs(found.high) + np.abs(found.low) + 1.0)
-    return ~np.any(over > scale, axis=1)
+    value = np.ascontiguousarray(P_path @ found.weights.T)  # (m, C)
+    zero, none = np.zeros_like(value), np.zeros(value.shape[0])
+    low, high = (np.ascontiguousarray(np.broadcast_to(bound, value.shape)) for bound in (found.low, found.high))
+    return np.isfinite(_ratios(value, zero, zero, zero, low, high, none, none)[0])
 
 
 def torque_ratios(rows, found, x, u):

@@ -324,7 +324,7 @@ class Plan:
         object as planned (between gridpoints, where the stages hold nothing): plan() halves them."""
         _, s, sdot, u, stage = self._samples
         with self.problem.lock:
-            exist = self.problem.wrenches_exist(s, sdot ** 2, u)
+            exist = self.problem.wrenches_exist(s, sdot, u)
         if exist is not None:
             return np.unique(stage[~exist])
         samples, _, wrenches = self._sample_wrenches

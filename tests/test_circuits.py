@@ -117,7 +117,7 @@ def test_plans_equal_the_lp_route(problem, monkeypatch, integrator):
     with monkeypatch.context() as patch:
         patch.setattr(problem, "lpp_half_planes", lambda coefficients: None)
         patch.setattr(problem, "lpp_rows", lambda coefficients: None)
-        patch.setattr(problem, "wrenches_exist", lambda s, x, u: None)
+        patch.setattr(problem, "wrenches_exist", lambda s, sdot, u: None)
         slow = plan(problem.scenario, "lpp", integrator, gridpoints=grid, problem=problem)
     assert fast.refinements == slow.refinements
     np.testing.assert_allclose(fast.sdot, slow.sdot, rtol=1e-9, atol=1e-9)
@@ -151,10 +151,10 @@ def _existence_as_the_lp_finds(problem, seed, x_max, u_max):
     rng = np.random.default_rng(seed)
     s = rng.uniform(0.0, 1.0, 60)
     coefficients = problem.dynamics.evaluate_many(s)
-    x, u = rng.uniform(0.0, x_max, s.size), rng.uniform(-u_max, u_max, s.size)
+    sdot, u = np.sqrt(rng.uniform(0.0, x_max, s.size)), rng.uniform(-u_max, u_max, s.size)
     program = problem.torque_ratio_program()
-    found = np.array([program.ratio(coefficients[k], x[k], u[k]) is not None for k in range(s.size)])
-    np.testing.assert_array_equal(problem.wrenches_exist(s, x, u), found)
+    found = np.array([program.ratio(coefficients[k], sdot[k] ** 2, u[k]) is not None for k in range(s.size)])
+    np.testing.assert_array_equal(problem.wrenches_exist(s, sdot, u), found)
     return found
 
 
@@ -207,7 +207,7 @@ def test_internal_bounds_all_infinite_bound_nothing():
     with them plans as 5.1, which has none) and every motion has wrenches."""
     unbounded = (np.full(6, -np.inf), np.full(6, np.inf))
     problem = CmmsProblem(paper_scenario("5.2"), internal_force_bounds=unbounded)
-    assert problem.wrenches_exist(np.linspace(0.0, 1.0, 5), np.full(5, 1e3), np.full(5, -1e3)).all()
+    assert problem.wrenches_exist(np.linspace(0.0, 1.0, 5), np.full(5, np.sqrt(1e3)), np.full(5, -1e3)).all()
     expected = plan(paper_scenario("5.1"), "lpp").traversal_time
     assert plan(problem.system, "lpp", problem=problem).traversal_time == expected
 
