@@ -28,7 +28,7 @@ import threading
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import (JacobianWrtVariable, MultibodyForces_, PrismaticJoint, RevoluteJoint,
                                     WeldJoint)
@@ -155,14 +155,22 @@ class PlacedArmKinematics:
         m, n = q.shape
         out = self.function.pose(np.ascontiguousarray(q.T), self._p_EO)
         R = self._R_WB @ out[:9].T.reshape(m, 3, 3) @ self._R_EO
-        p = self._p_WB + out[9:12].T @ self._R_WB.T
-        J = (self._R_WB @ out[12:].reshape(2, 3, n * m)).reshape(6, n, m).transpose(2, 0, 1)
-        return R, p, np.ascontiguousarray(J)
+        J, p = _in_world(self._R_WB, self._p_WB, out[12:], out[9:12], n)
+        return R, p, J
 
     def bias(self, q, dq):
         """Jdot q' = [alpha; a] of O's point for v = q' (m, 6), in the world."""
         out = self.function.bias(np.ascontiguousarray(q.T), np.ascontiguousarray(dq.T), self._p_EO)
         return (self._R_WB @ out.reshape(2, 3, -1)).reshape(6, -1).T
+
+
+def _in_world(R_WB, p_WB, J_B, p_BP, n):
+    """A point's Jacobians (m, 6, n), rows [w; v], and positions (m, 3) in the world from those in
+    an arm's base B at X_WB: J_B row-major (6 n, m) and p_BP (3, m), as the generated functions
+    give them."""
+    m = J_B.shape[-1]
+    J = (R_WB @ J_B.reshape(2, 3, n * m)).reshape(6, n, m).transpose(2, 0, 1)
+    return np.ascontiguousarray(J), p_WB + p_BP.T @ R_WB.T
 
 
 _CACHE = {}
@@ -275,10 +283,9 @@ def _generate_kinematics(arm, key, joint_names, tip_name):
     frame, world = symbolic.get_frame(plant.GetFrameByName(tip_name, instance).index()), symbolic.world_frame()
     with np.errstate(all="ignore"):
         R_BE = frame.CalcPoseInWorld(context).rotation().matrix()
-        J = symbolic.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frame, p_EP, world, world)
-        p_BP = symbolic.CalcPointsPositions(context, frame, p_EP.reshape(3, 1), world)
+        J, p_BP = _point_rows(symbolic, context, frame, p_EP, columns)
         bias = symbolic.CalcBiasSpatialAcceleration(context, JacobianWrtVariable.kV, frame, p_EP, world, world)
-    pose = np.concatenate([R_BE.ravel(), p_BP.ravel(), J[:, columns].ravel()])
+    pose = np.concatenate([R_BE.ravel(), p_BP, J])
     without_v = {"q": n, "p": 3}
     return ArmKinematicsFunction(n, _source(pose, _inputs(variables), without_v, "arm_pose"),
                                  _source(bias.get_coeffs(), _inputs(variables), sizes, "arm_bias"))
@@ -303,10 +310,17 @@ def _arm_expressions(plant, joints, tip, q, v1, v2, p_EP, g_B):
         g = g + g_B[axis] * plant.CalcInverseDynamics(context, zero, gravity)[columns]
     plant.SetVelocities(context, _placed(v1, columns))
     b = plant.CalcInverseDynamics(context, _placed(v2, columns), no_forces)  # M v2 + C(q, v1) v1
-    frame, world = plant.get_frame(tip), plant.world_frame()
+    J, p_BP = _point_rows(plant, context, plant.get_frame(tip), p_EP, columns)
+    return np.concatenate([a[columns], b[columns], g, J, p_BP])
+
+
+def _point_rows(plant, context, frame, p_EP, columns):
+    """The Jacobian (rows [w; v], row-major over the joints' ``columns``) and the position of the
+    point P of ``frame`` at p_EP, in the symbolic ``plant``'s world (the arm's base): two
+    flat arrays of Expressions (6 n,) and (3,)."""
+    world = plant.world_frame()
     J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frame, p_EP, world, world)
-    p_BP = plant.CalcPointsPositions(context, frame, p_EP.reshape(3, 1), world)
-    return np.concatenate([a[columns], b[columns], g, J[:, columns].ravel(), p_BP.ravel()])
+    return J[:, columns].ravel(), plant.CalcPointsPositions(context, frame, p_EP.reshape(3, 1), world).ravel()
 
 
 def _expressions(values):
@@ -454,7 +468,7 @@ class SymbolicCoefficients:
             self.functions.append(_arm_function(arm, *structure, _generate))
             X_WB = _base_frame(plant, instance).CalcPoseInWorld(context)
             self._bases.append((X_WB.rotation().matrix(), X_WB.translation(),
-                                X_WB.rotation().inverse().multiply(gravity), X_WB))
+                                X_WB.rotation().inverse().multiply(gravity)))
         self._groups = []  # (function, arms, joint columns (arms, n), p_EP and g_B (3, arms, 1))
         for function in {id(f): f for f in self.functions}.values():
             arms = [k for k in range(K) if self.functions[k] is function]
@@ -472,7 +486,8 @@ class SymbolicCoefficients:
         ``RigidTransform``) in its end-effector frame: a :class:`PlacedArmKinematics`
         (generated on first use per arm structure)."""
         function = _arm_function(self.system.arms[k], *self._structures[k], _generate_kinematics)
-        return PlacedArmKinematics(function, self._bases[k][3], X_EO)
+        R_WB, p_WB, _ = self._bases[k]
+        return PlacedArmKinematics(function, RigidTransform(RotationMatrix(R_WB), p_WB), X_EO)
 
     @classmethod
     def of(cls, dynamics):
@@ -497,12 +512,10 @@ class SymbolicCoefficients:
                       ((q, columns), (V1, self._arm_v[columns]), (V2, self._arm_v[columns]))]
             out = function(*inputs, p_EP, g_B)  # (9 n + 3, arms, m)
             for i, k in enumerate(arms):
-                R_WB, p_WB, _, _ = self._bases[k]
+                R_WB, p_WB, _ = self._bases[k]
                 s = self.slices[k]
                 a[:, s], b[:, s], g[:, s] = out[:n, i].T, out[n:2 * n, i].T, out[2 * n:3 * n, i].T
-                J_W = R_WB @ out[3 * n:9 * n, i].reshape(2, 3, n * m)  # rows [w; v] from B to the world
-                J[k] = np.ascontiguousarray(J_W.reshape(6, n, m).transpose(2, 0, 1))
-                points[:, k] = p_WB + out[9 * n:, i].T @ R_WB.T
+                J[k], points[:, k] = _in_world(R_WB, p_WB, out[3 * n:9 * n, i], out[9 * n:, i], n)
         if self._soft:
             B = np.tile(np.eye(6), (m, K, 1, 1))
             r = points - p[:, None]
