@@ -236,8 +236,9 @@ class Plan:
     @functools.cached_property
     def _sample_wrenches(self):
         """The samples the trajectories interpolate (times, s, sdot, sddot and stage, each (M,)),
-        the coefficients there and the wrenches (K, 6) at each, None at samples where no wrenches
-        within the force constraints move the object as planned: :attr:`_samples`, and more
+        the coefficients there, the wrenches (K, 6) at each, None at samples where no wrenches
+        within the force constraints move the object as planned, and the torques (M, n; NaN rows
+        where None): :attr:`_samples`, and more
         between two of them where the linear wrenches pass their torques (SAMPLE_TOLERANCE) or
         where their torques differ by more than TORQUE_RESOLUTION (where the middle has
         wrenches within the force constraints: plan() checks :attr:`_samples` for them)."""
@@ -245,13 +246,13 @@ class Plan:
         with self.problem.lock:
             coefficients = self.problem.dynamics.evaluate_many(samples[1])
             wrenches = self._wrenches_at_samples(coefficients, samples)
-            ratios = self._torque_ratios_with(coefficients, samples, wrenches)
+            torques = self._torques_with(coefficients, samples, wrenches)
             # the added samples' coefficients are joined once, at the end: pieces[0], then those
             # added in each round, in the order ``source`` (indices into them all)
             pieces, source = [coefficients], np.arange(samples[0].size)
             fresh = np.ones(samples[0].size, dtype=bool)
             for _ in range(MAX_SAMPLE_HALVINGS):
-                after, added, added_coefficients = self._halvings(samples, ratios, wrenches, fresh)
+                after, added, added_coefficients = self._halvings(samples, torques, wrenches, fresh)
                 added_wrenches = self._wrenches_at_samples(added_coefficients, added) if after.size else []
                 keep = np.flatnonzero([F is not None for F in added_wrenches])  # (none: the neighbours' line)
                 if not keep.size:
@@ -262,24 +263,24 @@ class Plan:
                 order = np.argsort(np.concatenate([np.arange(samples[0].size), after + 0.5]), kind="stable")
                 joined = wrenches + added_wrenches
                 wrenches = [joined[k] for k in order]
-                ratios = np.concatenate([ratios, self._torque_ratios_with(added_coefficients, added, added_wrenches)])[order]
+                torques = np.concatenate([torques, self._torques_with(added_coefficients, added, added_wrenches)])[order]
                 fresh = np.concatenate([np.zeros(samples[0].size, dtype=bool), np.ones(after.size, dtype=bool)])[order]
                 samples = tuple(np.concatenate(parts)[order] for parts in zip(samples, added))
                 source = np.concatenate([source, sum(len(piece) for piece in pieces) + np.arange(keep.size)])[order]
                 pieces.append(added_coefficients)
             coefficients = pieces[0].merged(pieces[1:], source) if len(pieces) > 1 else coefficients
-        return samples, coefficients, wrenches
+        return samples, coefficients, wrenches, torques
 
-    def _torque_ratios_with(self, coefficients, samples, wrenches):
-        """tau_j / limit_j (M, n) at the samples (their coefficients; ``wrenches`` (K, 6) at each,
-        NaN rows where None)."""
+    def _torques_with(self, coefficients, samples, wrenches):
+        """The joint torques tau (M, n), N m, at the samples (their coefficients; ``wrenches``
+        (K, 6) at each, NaN rows where None)."""
         sdot, u = samples[2], samples[3]
         missing = np.array([F is None for F in wrenches], dtype=bool)
         shape = (len(wrenches), len(self.problem.dynamics.slices), 6)
         W = np.array([np.zeros(shape[1:]) if F is None else F for F in wrenches]).reshape(shape)
-        ratios = coefficients.arm_torques(sdot, u, W) / self.problem.torque_limits
-        ratios[missing] = np.nan
-        return ratios
+        torques = coefficients.arm_torques(sdot, u, W)
+        torques[missing] = np.nan
+        return torques
 
     def _wrenches_at_samples(self, coefficients, samples):
         """The wrenches (K, 6) at each sample (None where there are none), a list: see :meth:`wrenches_at`."""
@@ -294,11 +295,11 @@ class Plan:
         F = coefficients.required_wrench(sdot, u)[:, None, :] / internal.shape[1] + internal
         return [F[k] if found[k] else self._lpp_wrenches(coefficients[k], sdot[k], u[k]) for k in range(sdot.size)]
 
-    def _halvings(self, samples, ratios, wrenches, fresh):
+    def _halvings(self, samples, torques, wrenches, fresh):
         """Where the wrench trajectory needs a sample between two neighbours of one stage, one of
-        them ``fresh`` (M,) (the others were seen before; ``ratios`` (M, n) their torques per unit
-        limit): the first sample's index (k,), the samples at the middles in time (times, s, sdot,
-        sddot, stage, each (k,)) and their coefficients."""
+        them ``fresh`` (M,) (the others were seen before; ``torques`` (M, n) theirs): the first
+        sample's index (k,), the samples at the middles in time (times, s, sdot, sddot, stage,
+        each (k,)) and their coefficients."""
         times, _, sdot, u, stage = samples
         pairs = np.flatnonzero((stage[1:] == stage[:-1]) & (np.diff(times) > 1e-12) & (fresh[1:] | fresh[:-1]))
         pairs = pairs[[wrenches[k] is not None and wrenches[k + 1] is not None for k in pairs]]
@@ -311,7 +312,7 @@ class Plan:
         F_next = np.array([wrenches[k + 1] for k in pairs]).reshape(F.shape)
         limits = self.problem.torque_limits
         scaled = lambda c, sd, uu, W: c.arm_torques(sd, uu, W) / limits
-        start, end = ratios[pairs], ratios[pairs + 1]
+        start, end = torques[pairs] / limits, torques[pairs + 1] / limits
         largest = lambda values: np.abs(values).max(axis=1, initial=0.0)
         passing = largest(scaled(added_coefficients, added[2], added[3], 0.5 * (F + F_next))) > \
             np.maximum(np.maximum(largest(start), largest(end)), 1.0) + SAMPLE_TOLERANCE
@@ -327,16 +328,15 @@ class Plan:
             exist = self.problem.wrenches_exist(s, sdot, u)
         if exist is not None:
             return np.unique(stage[~exist])
-        samples, _, wrenches = self._sample_wrenches
+        samples, _, wrenches, _ = self._sample_wrenches
         return np.unique(samples[4][[k for k, F in enumerate(wrenches) if F is None]])
 
     def _sample_dynamics(self):
-        (times, s, sdot, u, stage), coefficients, wrenches = self._sample_wrenches
+        (times, s, sdot, u, stage), coefficients, wrenches, torques = self._sample_wrenches
         missing = [k for k, F in enumerate(wrenches) if F is None]
         if missing:
             raise NoWrenchesError.at(s[missing[0]])
         wrenches = np.array(wrenches)
-        torques = coefficients.arm_torques(sdot, u, wrenches)
         return (times, coefficients.q, coefficients.dq * sdot[:, None], torques, wrenches.reshape(len(times), -1),
                 stage)
 

@@ -229,6 +229,6 @@ def test_wrench_samples_are_added_where_the_dynamics_curve_between_them(monkeypa
     monkeypatch.setattr(trajectories, "TORQUE_RESOLUTION", np.inf)
     system = cmms_drake.paper_scenario("5.1")
     result = plan(system, "lpp", "reachability", 10, path=Line([0.35, 1.0], [1.5810252965930788, 1.4327836997153471]))
-    (times, *_), _, _ = result._sample_wrenches
+    (times, *_), *_ = result._sample_wrenches
     assert result._samples[0].size < times.size < 2 * result._samples[0].size
     assert check_plan(result, 10).torque_ratio <= 1.0 + 1e-3  # (1.0176 without the added samples)
