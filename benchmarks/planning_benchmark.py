@@ -102,12 +102,14 @@ def trajectories(repeats, N=100):
     problem = CmmsProblem(paper_scenario("5.1"))
     grid = np.linspace(0.0, 1.0, N)
 
+    def planned():
+        return plan(problem.scenario, "lpp", gridpoints=grid, problem=problem)
+
     def planned_and_read():
-        result = plan(problem.scenario, "lpp", gridpoints=grid, problem=problem)
+        result = planned()
         return result.positions, result.torques
 
-    planning, both = median_times([lambda: plan(problem.scenario, "lpp", gridpoints=grid, problem=problem),
-                                   planned_and_read], repeats)
+    planning, both = median_times([planned, planned_and_read], repeats)
     print(f"LPP, case 5.1, N = {N}: plan {1e3 * planning:.1f} ms; its positions and torque trajectories "
           f"{1e3 * (both - planning):.1f} ms more")
 

@@ -52,7 +52,7 @@ def check_plan(plan, resolution=10):
     sddot = np.array([s_traj.EvalDerivative(t, 2)[0, 0] for t in times])
     limits = plan.problem.torque_limits
     forces = MultibodyForces(plant)
-    torques, errors, scale, dq, ddq = [], [], 0.0, [], []
+    torques, errors, scale = [], [], 0.0
     arm_v = np.concatenate([dynamics.model.arm_velocity_indices(i) for i in range(plan.system.num_arms)])
     start = dynamics.model.bar.floating_velocities_start_in_v()
     bar_v = np.arange(start, start + 6)
@@ -63,11 +63,8 @@ def check_plan(plan, resolution=10):
     R, p, v, vdots = dynamics.motions(coefficients.s, coefficients.dq, coefficients.ddq, sdot, sddot)
     for k, c in enumerate(coefficients):
         dynamics.set_state(context, c.q, R[k], p[k], v[k])
-        vdot = vdots[k]
-        dq.append(c.dq)
-        ddq.append(c.ddq)
         plant.CalcForceElementsContribution(context, forces)
-        generalized = plant.CalcInverseDynamics(context, vdot, forces)
+        generalized = plant.CalcInverseDynamics(context, vdots[k], forces)
         F = wrenches[k]
         torques.append(generalized[arm_v] + c.jacobian_transpose(F))
         P = generalized[bar_v]
@@ -76,7 +73,7 @@ def check_plan(plan, resolution=10):
     torques = np.array(torques)
     ratios = np.abs(torques) / limits
     sample, worst = np.unravel_index(np.argmax(ratios), ratios.shape)
-    velocity, acceleration = kinematic_ratios(np.array(dq), np.array(ddq), sdot, sddot,
+    velocity, acceleration = kinematic_ratios(coefficients.dq, coefficients.ddq, sdot, sddot,
                                               plan.problem.kinematic_limits)
     joint = lambda r: _arm_joint(dynamics.slices, int(np.argmax(r.max(axis=0))))
     return PlanCheck(times, torques, float(ratios.max()), _arm_joint(dynamics.slices, worst),
