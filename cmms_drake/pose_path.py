@@ -114,7 +114,7 @@ class LinearPosePath(PosePath):
     def __init__(self, start, end, rotation_start=None, axis=(0.0, 0.0, 1.0), angle=0.0):
         self.start = _vector("start", start)
         self.end = _vector("end", end)
-        self.rotation_start = _rotation("rotation_start", np.eye(3) if rotation_start is None else rotation_start)
+        self.rotation_start = checked_rotation("rotation_start", np.eye(3) if rotation_start is None else rotation_start)
         axis = _vector("axis", axis)
         if not np.linalg.norm(axis) > 0.0:
             raise CmmsError("the rotation axis of a LinearPosePath must be a non-zero vector")
@@ -329,7 +329,7 @@ def _not_rotations(R):
     return ~(orthonormal & (np.abs(np.linalg.det(R) - 1.0) <= ROTATION_TOLERANCE))
 
 
-def _rotation(name, value):
+def checked_rotation(name, value):
     """A rotation (``RotationMatrix`` or (3, 3)) as a (3, 3) array, or the package's error."""
     try:
         array = np.array(value.matrix() if isinstance(value, RotationMatrix) else value, dtype=float)

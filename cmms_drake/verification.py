@@ -62,7 +62,7 @@ def check_plan(plan, resolution=10):
     context = plant.CreateDefaultContext()  # this check's own: threads may share the plan
     R, p, v, vdots = dynamics.motions(coefficients.s, coefficients.dq, coefficients.ddq, sdot, sddot)
     for k, c in enumerate(coefficients):
-        dynamics.set_state(context, c.q, R[k], p[k], v[k])
+        dynamics._set_state(context, c.q, R[k], p[k], v[k])  # (arrays of motions(), checked there)
         plant.CalcForceElementsContribution(context, forces)
         generalized = plant.CalcInverseDynamics(context, vdots[k], forces)
         F = wrenches[k]

@@ -158,3 +158,30 @@ def test_joint_motion_is_the_coefficients_joint_path(problem_51):
         np.testing.assert_array_equal(ddq, expected.ddq)
     with pytest.raises(CmmsError, match=r"must lie in \[0, 1\]"):
         problem_51.dynamics.joint_motion([0.5, 1.5])
+
+
+def test_motions_and_states_set_the_plant_as_set_motion_does():
+    """PathDynamics.motions at many points at once, and set_state from them, give set_motion's
+    state and vdot at each; bad input is the package's error."""
+    dynamics = CmmsProblem(paper_scenario("5.1")).dynamics
+    rng = np.random.default_rng(4)
+    s, sdot, sddot = rng.uniform(0.0, 1.0, 6), rng.uniform(0.0, 5.0, 6), rng.uniform(-50.0, 50.0, 6)
+    series = dynamics.evaluate_many(s)
+    R, p, v, vdot = dynamics.motions(s, series.dq, series.ddq, sdot, sddot)
+    plant = dynamics.plant
+    one, many = plant.CreateDefaultContext(), plant.CreateDefaultContext()
+    for k, c in enumerate(series):
+        expected = dynamics.set_motion(one, c, sdot[k], sddot[k])
+        dynamics.set_state(many, c.q, R[k], p[k], v[k])
+        np.testing.assert_array_equal(vdot[k], expected)
+        np.testing.assert_array_equal(plant.GetPositionsAndVelocities(many), plant.GetPositionsAndVelocities(one))
+    good = dict(s=s, dq=series.dq, ddq=series.ddq, sdot=sdot, sddot=sddot)
+    for bad in (dict(s=np.append(s[:5], 1.5)), dict(dq=series.dq[:, :2]), dict(sdot=np.full(6, np.nan)),
+                dict(sddot=[True] * 6)):
+        with pytest.raises(CmmsError, match=f"{next(iter(bad))}|path parameters"):
+            dynamics.motions(**{**good, **bad})
+    c = series[0]
+    good = dict(q=c.q, R=R[0], p=p[0], v=v[0])
+    for bad in (dict(q=c.q[:2]), dict(R=2.0 * R[0]), dict(p="x"), dict(v=np.full(v.shape[1], np.inf))):
+        with pytest.raises(CmmsError, match=next(iter(bad))):
+            dynamics.set_state(many, **{**good, **bad})
