@@ -11,7 +11,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from cmms_drake.dynamics import PathDynamics, check_speed, required_wrench
-from cmms_drake.errors import CmmsError, InfeasibleError, plain
+from cmms_drake.errors import CmmsError, InfeasibleError, check_finite, plain
 from cmms_drake.lpp import LeastInternalProgram, LppProblem, TorqueRatioProgram
 from cmms_drake.model import joint_limits
 from cmms_drake import circuits, old, simplex
@@ -128,7 +128,8 @@ class CmmsProblem:
         if self.system.contact != "rigid" or self._internal_circuits is None:
             return None
         terms = self.dynamics.object_terms(s)
-        P = required_wrench(terms, sdot, u)
+        m = terms.H.shape[0]
+        P = required_wrench(terms, check_finite("sdot", sdot, (m,)), check_finite("u", u, (m,)))
         return circuits.wrenches_exist(self._internal_circuits, np.einsum("mij,mj->mi", terms.path_frame, P))
 
     def lpp_half_planes(self, coefficients):

@@ -29,7 +29,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from cmms_drake.errors import CmmsError, plain, real_array
+from cmms_drake.errors import CmmsError, check_finite, plain
 from cmms_drake.continuation import ContinuationJointPath
 from cmms_drake.kinematics import GivenArmPath, PlanarArmPath, SystemJointPath
 from cmms_drake.model import build_plant
@@ -397,8 +397,8 @@ class PathDynamics:
         the velocities v (m, nv) and accelerations vdot (m, nv)."""
         s = check_path_parameters(np.atleast_1d(s))
         m, n = s.size, self.num_joints
-        dq, ddq = (_finite(name, value, (m, n)) for name, value in (("dq", dq), ("ddq", ddq)))
-        sdot, sddot = (_finite(name, value, (m,))[:, None] for name, value in (("sdot", sdot), ("sddot", sddot)))
+        dq, ddq = (check_finite(name, value, (m, n)) for name, value in (("dq", dq), ("ddq", ddq)))
+        sdot, sddot = (check_finite(name, value, (m,))[:, None] for name, value in (("sdot", sdot), ("sddot", sddot)))
         points = self.pose_path.evaluate_many(s)
         V1, V2 = self._path_velocities(points, dq, ddq)
         return points.R, points.p, V1 * sdot, V1 * sddot + V2 * sdot ** 2
@@ -406,8 +406,8 @@ class PathDynamics:
     def set_state(self, context, q, R, p, v):
         """Set the arms' joints q (n,), the object's pose (R (3, 3), a rotation; p (3,), m) and
         the plant's velocities v (nv,) in ``context``."""
-        q, R, p = _finite("q", q, (self.num_joints,)), checked_rotation("R", R), _finite("p", p, (3,))
-        self._set_state(context, q, R, p, _finite("v", v, (self.plant.num_velocities(),)))
+        q, R, p = check_finite("q", q, (self.num_joints,)), checked_rotation("R", R), check_finite("p", p, (3,))
+        self._set_state(context, q, R, p, check_finite("v", v, (self.plant.num_velocities(),)))
 
     def _set_state(self, context, q, R, p, v):
         """:meth:`set_state` of arrays known to be right (check_plan's, from :meth:`motions`)."""
@@ -468,18 +468,6 @@ def check_corners(path, num_samples=CORNER_SAMPLES):
             f"the path's velocity V = [w; p'] jumps by {jump:.3g} (of {scale:.3g}) at s = {0.5 * (low + high):.6g}: "
             "a corner, which the planner would pass at full speed; split the path there and plan "
             "each piece to rest (sdot_end=0), or smooth the corner")
-
-
-def _finite(name, value, shape):
-    """``value`` as a float array of ``shape`` with finite entries, or the package's error (bools
-    and strings are not numbers)."""
-    try:
-        array = real_array(value)
-    except (TypeError, ValueError):
-        raise CmmsError(f"{name} must be numbers, got {plain(value)}") from None
-    if np.asarray(value).dtype.kind == "b" or array.shape != shape or not np.all(np.isfinite(array)):
-        raise CmmsError(f"{name} must be finite numbers of shape {shape}, got {plain(value)}")
-    return array
 
 
 def check_speed(sdot, s=None):

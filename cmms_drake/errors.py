@@ -74,6 +74,18 @@ def check_count(value, minimum, message):
     return int(value)
 
 
+def check_finite(name, value, shape):
+    """``value`` as a float array of ``shape`` with finite entries, or the package's error naming
+    ``name`` (bools and strings are not numbers)."""
+    try:
+        array = real_array(value)
+    except (TypeError, ValueError):
+        raise CmmsError(f"{name} must be numbers, got {plain(value)}") from None
+    if np.asarray(value).dtype.kind == "b" or array.shape != shape or not np.all(np.isfinite(array)):
+        raise CmmsError(f"{name} must be finite numbers of shape {shape}, got {plain(value)}")
+    return array
+
+
 def real_array(value):
     """``value`` as a float array; TypeError where it holds complex numbers (which a cast to float
     would silently cut to their real part) and where numpy cannot make numbers of it."""

@@ -114,7 +114,8 @@ class LinearPosePath(PosePath):
     def __init__(self, start, end, rotation_start=None, axis=(0.0, 0.0, 1.0), angle=0.0):
         self.start = _vector("start", start)
         self.end = _vector("end", end)
-        self.rotation_start = checked_rotation("rotation_start", np.eye(3) if rotation_start is None else rotation_start)
+        self.rotation_start = checked_rotation("rotation_start",
+                                               np.eye(3) if rotation_start is None else rotation_start)
         axis = _vector("axis", axis)
         if not np.linalg.norm(axis) > 0.0:
             raise CmmsError("the rotation axis of a LinearPosePath must be a non-zero vector")

@@ -263,7 +263,8 @@ class Plan:
                 order = np.argsort(np.concatenate([np.arange(samples[0].size), after + 0.5]), kind="stable")
                 joined = wrenches + added_wrenches
                 wrenches = [joined[k] for k in order]
-                torques = np.concatenate([torques, self._torques_with(added_coefficients, added, added_wrenches)])[order]
+                added_torques = self._torques_with(added_coefficients, added, added_wrenches)
+                torques = np.concatenate([torques, added_torques])[order]
                 fresh = np.concatenate([np.zeros(samples[0].size, dtype=bool), np.ones(after.size, dtype=bool)])[order]
                 samples = tuple(np.concatenate(parts)[order] for parts in zip(samples, added))
                 source = np.concatenate([source, sum(len(piece) for piece in pieces) + np.arange(keep.size)])[order]

@@ -155,6 +155,9 @@ def _existence_as_the_lp_finds(problem, seed, x_max, u_max):
     program = problem.torque_ratio_program()
     found = np.array([program.ratio(coefficients[k], sdot[k] ** 2, u[k]) is not None for k in range(s.size)])
     np.testing.assert_array_equal(problem.wrenches_exist(s, sdot, u), found)
+    for bad in (dict(sdot=sdot[:3]), dict(u=np.full(s.size, np.nan))):
+        with pytest.raises(CmmsError, match=next(iter(bad))):
+            problem.wrenches_exist(s, **{"sdot": sdot, "u": u, **bad})
     return found
 
 
