@@ -304,7 +304,8 @@ class ContinuationJointPath:
         self._num_samples = check_count(num_samples, 2,
                                         f"{self.name}: num_samples must be a whole number >= 2")
         self._path = as_pose_path(path)
-        self._kinematics = _ArmKinematics(plant, instance, end_effector_frame, X_EO, self.name, kinematics)
+        self._kinematics = _ArmKinematics(plant, instance, end_effector_frame, X_EO, self.name,
+                                          _check_kinematics(kinematics, plant.num_positions(instance), self.name))
         nominal = self._check_nominal(nominal_positions)
         self._rank = self._generic_rank(nominal)
         self._redundant = self.num_positions > self._rank
@@ -631,6 +632,18 @@ def _inside(q, lower, upper):
     """q (n,) moved 1 % of the range inside its finite limits where it lies outside."""
     margin = np.where(np.isfinite(upper - lower), 0.01 * (upper - lower), 0.0)
     return np.clip(q, lower + margin, upper - margin)
+
+
+def _check_kinematics(kinematics, n, name):
+    """``kinematics`` (None, or generated for an arm of n joints), or the package's error."""
+    if kinematics is None:
+        return None
+    function = getattr(kinematics, "function", None)
+    if not (callable(getattr(kinematics, "pose_and_jacobian", None)) and callable(getattr(kinematics, "bias", None))
+            and getattr(function, "num_joints", None) == n):
+        raise CmmsError(f"{name}: kinematics must be SymbolicCoefficients.arm_kinematics of an arm of {n} joints, "
+                        f"got {plain(kinematics)}")
+    return kinematics
 
 
 def _check_name(name):

@@ -34,7 +34,7 @@ from pydrake.multibody.tree import (JacobianWrtVariable, MultibodyForces_, Prism
                                     WeldJoint)
 from pydrake.symbolic import Expression, ExpressionKind, MakeVectorVariable
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, check_count
 from cmms_drake.model import build_plant, models_directory
 from cmms_drake.robots import arm_joints, load_arm
 from cmms_drake.system import as_system
@@ -485,6 +485,12 @@ class SymbolicCoefficients:
         """Arm k's generated kinematics in the world, the object held at X_EO (a
         ``RigidTransform``) in its end-effector frame: a :class:`PlacedArmKinematics`
         (generated on first use per arm structure)."""
+        K = self.system.num_arms
+        k = check_count(k, 0, f"the arm index k must be a whole number in [0, {K})")
+        if k >= K:
+            raise CmmsError(f"the arm index k must be a whole number in [0, {K}), got {k}")
+        if not isinstance(X_EO, RigidTransform):
+            raise CmmsError(f"X_EO must be a RigidTransform, got {type(X_EO).__name__}")
         function = _arm_function(self.system.arms[k], *self._structures[k], _generate_kinematics)
         R_WB, p_WB, _ = self._bases[k]
         return PlacedArmKinematics(function, RigidTransform(RotationMatrix(R_WB), p_WB), X_EO)

@@ -257,6 +257,9 @@ def test_arm_kinematics_equal_the_plant_at_random_states(tmp_path, make):
             close(J[i], J_expected, f"J of arm {k + 1} at state {i}")
             close(bias[i], bias_expected, f"Jdot q' of arm {k + 1} at state {i}")
     assert symbolic.arm_kinematics(1, X_EO).function is kinematics.function  # one structure, cached
+    for k, grasp, what in ((2, X_EO, "arm index"), (True, X_EO, "arm index"), (0, np.eye(4), "X_EO")):
+        with pytest.raises(CmmsError, match=what):
+            symbolic.arm_kinematics(k, grasp)
 
 
 def test_joint_paths_from_the_generated_kinematics_equal_the_plants():
@@ -268,6 +271,9 @@ def test_joint_paths_from_the_generated_kinematics_equal_the_plants():
         assert path._kinematics._generated is not None
         plant_only = ContinuationJointPath(dynamics.plant, dynamics.model.arms[k], dynamics.model.tips[k],
                                            arm.grasp, dynamics.pose_path, arm.nominal_positions, arm.label(k))
+        with pytest.raises(CmmsError, match="kinematics must be"):  # not a generated kinematics of 6 joints
+            ContinuationJointPath(dynamics.plant, dynamics.model.arms[k], dynamics.model.tips[k], arm.grasp,
+                                  dynamics.pose_path, arm.nominal_positions, arm.label(k), kinematics="fast")
         for name, generated, expected in zip(("q", "q'", "q''"), path.evaluate_many(s), plant_only.evaluate_many(s)):
             np.testing.assert_allclose(generated, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max(),
                                        err_msg=f"{name} of arm {k + 1}")
