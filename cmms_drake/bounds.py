@@ -13,7 +13,6 @@ import numpy as np
 from cmms_drake.dynamics import PathDynamics, check_speed, required_wrench
 from cmms_drake.errors import CmmsError, InfeasibleError, check_finite, plain
 from cmms_drake.lpp import LeastInternalProgram, LppProblem, TorqueRatioProgram
-from cmms_drake.model import joint_limits
 from cmms_drake import circuits, old, simplex
 from cmms_drake.kinematic_limits import KinematicLimits, kinematic_rows
 from cmms_drake.old import TWO_ARMS, binding_rows, fixed_shares, fixed_split_interval, optimal_load_distribution
@@ -62,7 +61,7 @@ class CmmsProblem:
         self.scenario = system
         self.system = as_system(system)
         self.dynamics = PathDynamics(self.system, path)
-        self.limits = joint_limits(self.dynamics.model, self.system)
+        self.limits = self.dynamics.layout.joint_limits(self.system)
         self._internal_bounds = (check_internal_bounds(internal_force_bounds, self.system.num_arms)
                                  if internal_force_bounds is not None else self.system.internal_force_limits)
         self._programs = {}

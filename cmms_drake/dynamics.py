@@ -32,7 +32,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from cmms_drake.errors import CmmsError, check_finite, plain
 from cmms_drake.continuation import ContinuationJointPath
 from cmms_drake.kinematics import GivenArmPath, PlanarArmPath, SystemJointPath
-from cmms_drake.model import build_plant
+from cmms_drake.layout import built_plant, plant_layout
 from cmms_drake.path import ObjectPath, check_path_parameter, check_path_parameters
 from cmms_drake.pose_path import CheckedPath, PlanarPosePath, PosePath, as_pose_path, checked_rotation
 from cmms_drake.symbolic_dynamics import SymbolicCoefficients
@@ -217,6 +217,8 @@ class PathDynamics:
 
     Attributes:
         path: the path as given; ``pose_path`` the same as a PosePath.
+        layout: the plant's :class:`~cmms_drake.layout.PlantLayout`; ``model``, ``plant`` and
+            ``context`` are built on first use.
 
     Raises:
         UnreachableError: the path leaves an arm's workspace (checked on a
@@ -230,13 +232,12 @@ class PathDynamics:
         self.path = self.system.path if path is None else path
         self.pose_path = CheckedPath(as_pose_path(self.path))
         check_corners(self.pose_path)
-        self.model = build_plant(self.system)
-        self.plant = self.model.plant
-        self.context = self.plant.CreateDefaultContext()
+        self.layout, self._model = plant_layout(self.system)
+        self._context = None
         #: Serializes the use of ``context`` (and of a CmmsProblem's programs) across threads.
         self.lock = threading.RLock()
         self._memo, self._ahead = None, None
-        self.slices = self.model.joint_slices()
+        self.slices = self.layout.slices
         self._soft = self.system.contact == "soft"
         # The point of each end-effector frame whose Jacobian J_i is: the object's centre
         # of mass (rigid contact) or the frame's origin, the grasp point (soft contact).
@@ -244,15 +245,35 @@ class PathDynamics:
         # The coefficients as one generated numpy function of Drake's symbolic plant (cached per
         # arm model), where its joints allow; else the plant's own calls, point by point.
         try:
-            self._symbolic = SymbolicCoefficients(self.system, self.model, self._p_EP)
+            self._symbolic = SymbolicCoefficients(self.system, self.layout, self._p_EP)
         except CmmsError:
             self._symbolic = None
         self.joint_path = SystemJointPath([self._arm_path(k) for k in range(self.system.num_arms)])
         self.joint_path.check_reachable()
-        self._arm_v = np.concatenate([self.model.arm_velocity_indices(k) for k in range(self.system.num_arms)])
-        self._arm_q = np.concatenate([self.model.arm_position_indices(k) for k in range(self.system.num_arms)])
-        start = self.model.bar.floating_velocities_start_in_v()
-        self._bar_v = np.arange(start, start + 6)
+        self._arm_v, self._arm_q = self.layout.velocity_indices(), self.layout.position_indices()
+        self._bar_v = self.layout.object_velocities()
+
+    @property
+    def model(self):
+        """The system's :class:`~cmms_drake.model.CmmsModel`, built on first use (planning the
+        paper's arms needs only the :attr:`layout`, a :class:`~cmms_drake.layout.PlantLayout`)."""
+        with self.lock:
+            if self._model is None:
+                self._model = built_plant(self.system, self.layout)
+            return self._model
+
+    @property
+    def plant(self):
+        """The system's finalized MultibodyPlant (see :attr:`model`)."""
+        return self.model.plant
+
+    @property
+    def context(self):
+        """The plant's context this object sets its states in (hold :attr:`lock` to use it)."""
+        with self.lock:
+            if self._context is None:
+                self._context = self.plant.CreateDefaultContext()
+            return self._context
 
     def _arm_path(self, k):
         arm = self.system.arms[k]
@@ -260,7 +281,7 @@ class PathDynamics:
             return GivenArmPath(arm.joint_path, self.plant, self.model.arms[k], self.model.tips[k], arm.grasp,
                                 self.pose_path, arm.label(k))
         if arm.planar_elbow_sign is not None and isinstance(self.pose_path.path, PlanarPosePath):
-            return PlanarArmPath.made(self.pose_path.path, self.model.arm_geometry(k), arm.grasp, arm.planar_elbow_sign,
+            return PlanarArmPath.made(self.pose_path.path, self.layout.arm_geometry(k), arm.grasp, arm.planar_elbow_sign,
                                  arm.label(k))
         try:
             kinematics = None if self._symbolic is None else self._symbolic.arm_kinematics(k, arm.grasp)
@@ -407,7 +428,7 @@ class PathDynamics:
         """Set the arms' joints q (n,), the object's pose (R (3, 3), a rotation; p (3,), m) and
         the plant's velocities v (nv,) in ``context``."""
         q, R, p = check_finite("q", q, (self.num_joints,)), checked_rotation("R", R), check_finite("p", p, (3,))
-        self._set_state(context, q, R, p, check_finite("v", v, (self.plant.num_velocities(),)))
+        self._set_state(context, q, R, p, check_finite("v", v, (self.layout.num_velocities,)))
 
     def _set_state(self, context, q, R, p, v):
         """:meth:`set_state` of arrays known to be right (check_plan's, from :meth:`motions`)."""
@@ -416,7 +437,7 @@ class PathDynamics:
 
     def _path_velocities(self, points, dq, ddq):
         """d(v)/ds and d^2(v)/ds^2 of the plant's generalized velocities, each (m, nv)."""
-        m, nv = dq.shape[0], self.plant.num_velocities()
+        m, nv = dq.shape[0], self.layout.num_velocities
         V1, V2 = np.zeros((m, nv)), np.zeros((m, nv))
         V1[:, self._arm_v], V2[:, self._arm_v] = dq, ddq
         V1[:, self._bar_v], V2[:, self._bar_v] = points.V, points.A

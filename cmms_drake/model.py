@@ -193,6 +193,32 @@ class JointLimits(NamedTuple):
     names: tuple
 
 
+class ModelLimits(NamedTuple):
+    """One arm's joints and their limits as its model gives them (before a system's overrides),
+    each a tuple over the arm's moving joints (n_i,).
+
+    Attributes:
+        joints: the joints' names.
+        effort: each actuator's effort limit, N m (or N); None where the joint has no actuator.
+        velocity: rad/s (or m/s); acceleration: rad/s^2 (or m/s^2); inf where unbounded.
+    """
+
+    joints: tuple
+    effort: tuple
+    velocity: tuple
+    acceleration: tuple
+
+
+def model_limits(model, arm):
+    """The :class:`ModelLimits` of arm ``arm`` of a finalized ``model`` (a :class:`CmmsModel`)."""
+    joints, by_joint = model.arm_joints(arm), actuators_by_joint(model.plant)
+    return ModelLimits(tuple(joint.name() for joint in joints),
+                       tuple(None if joint.index() not in by_joint else float(by_joint[joint.index()].effort_limit())
+                             for joint in joints),
+                       tuple(abs(float(joint.velocity_upper_limits()[0])) for joint in joints),
+                       tuple(abs(float(joint.acceleration_upper_limits()[0])) for joint in joints))
+
+
 def joint_limits(model, system):
     """The :class:`JointLimits` of ``system`` on its finalized ``model``.
 
@@ -200,19 +226,24 @@ def joint_limits(model, system):
         CmmsError: a joint whose model has no actuator or effort limit and no override
             (names the arm and the joint), or an override of the wrong length.
     """
+    return system_joint_limits(system, [model_limits(model, k) for k in range(len(model.arms))])
+
+
+def system_joint_limits(system, arm_limits):
+    """The :class:`JointLimits` of ``system`` whose arms' models give ``arm_limits`` (K
+    :class:`ModelLimits`): each arm's own limits where it asks for its model's, else its
+    overrides. Raises as :func:`joint_limits`."""
     system = as_system(system)
     effort, velocity, acceleration, names = [], [], [], []
-    for k, arm in enumerate(system.arms):
-        joints = model.arm_joints(k)
-        label = arm.label(k)
-        names += [f"{label} joint {j + 1}" for j in range(len(joints))]
-        effort.append(_model_effort(model, joints, label) if isinstance(arm.effort_limits, str)
-                      else _override(arm.effort_limits, len(joints), label, "effort_limits"))
-        for limits, kind, read in ((velocity, "velocity_limits", lambda j: j.velocity_upper_limits()),
-                                   (acceleration, "acceleration_limits", lambda j: j.acceleration_upper_limits())):
+    for k, (arm, limits) in enumerate(zip(system.arms, arm_limits)):
+        label, n = arm.label(k), len(limits.joints)
+        names += [f"{label} joint {j + 1}" for j in range(n)]
+        effort.append(_model_effort(limits, label) if isinstance(arm.effort_limits, str)
+                      else _override(arm.effort_limits, n, label, "effort_limits"))
+        for stacked, kind, own in ((velocity, "velocity_limits", limits.velocity),
+                                   (acceleration, "acceleration_limits", limits.acceleration)):
             value = getattr(arm, kind)
-            limits.append(np.array([abs(float(read(j)[0])) for j in joints]) if isinstance(value, str)
-                          else _override(value, len(joints), label, kind))
+            stacked.append(np.array(own) if isinstance(value, str) else _override(value, n, label, kind))
     return JointLimits(np.concatenate(effort), np.concatenate(velocity), np.concatenate(acceleration),
                        tuple(names))
 
@@ -223,18 +254,13 @@ def _override(value, n, label, kind):
     return limits
 
 
-def _model_effort(model, joints, label):
-    by_joint = actuators_by_joint(model.plant)
-    limits = []
-    for j, joint in enumerate(joints):
-        actuator = by_joint.get(joint.index())
-        limit = np.inf if actuator is None else actuator.effort_limit()
-        if not np.isfinite(limit) or limit <= 0:
-            why = "no actuator" if actuator is None else "no effort limit"
-            raise CmmsError(f"{label} joint {j + 1} ({joint.name()}): its model gives {why}; "
+def _model_effort(limits, label):
+    for j, (joint, limit) in enumerate(zip(limits.joints, limits.effort)):
+        if limit is None or not np.isfinite(limit) or limit <= 0:
+            why = "no actuator" if limit is None else "no effort limit"
+            raise CmmsError(f"{label} joint {j + 1} ({joint}): its model gives {why}; "
                             f"give the arm effort_limits= (None for unbounded torques)")
-        limits.append(limit)
-    return np.array(limits)
+    return np.array(limits.effort, dtype=float)
 
 
 def build_plant(system, time_step=0.0, weld_object_to=None):

@@ -18,6 +18,7 @@ The UR5 of the ``example-robot-data`` package (``pip install
 'cmms_drake[robots]'``): :func:`ur5_urdf`, :func:`ur5_package_paths`.
 """
 
+import functools
 import importlib.metadata
 import logging
 import os
@@ -302,6 +303,34 @@ def _check_tree(plant, instance, frame, name):
     if loose:
         raise CmmsError(f"arm {name!r}: bodies {loose} are not joined to its base frame "
                         f"{frame.name()!r} and would float")
+
+
+def model_version(model, name, package_paths=None):
+    """What identifies arm ``name``'s model file ``model`` (a path or package:// URL) as
+    :func:`load_arm` would parse it now: the file's resolved path, modification time and size
+    (a file rewritten within the process is a new version).
+
+    Raises:
+        CmmsError: as :func:`load_arm` for a missing model file or package.
+    """
+    if "://" in model:
+        paths = tuple(sorted((str(package), os.fspath(directory)) for package, directory in (package_paths or {}).items()))
+        path = _resolved_url(model, name, paths)
+    else:
+        path = os.path.abspath(model)  # (relative to the working directory of now)
+    try:
+        stat = os.stat(path)
+    except OSError:
+        raise CmmsError(f"arm {name!r}: its model file {path!r} does not exist") from None
+    return path, stat.st_mtime_ns, stat.st_size
+
+
+@functools.lru_cache(maxsize=256)
+def _resolved_url(model, name, package_paths):
+    """The file of the package:// URL ``model`` as :func:`load_arm` resolves it (cached per URL
+    and packages)."""
+    scratch = MultibodyPlant(0.0)  # the Parser does not keep its plant alive
+    return _model_path(_parser(scratch, name, dict(package_paths)).package_map(), model, name)
 
 
 _TEXTS, _TEXTS_LOCK = {}, threading.Lock()

@@ -30,17 +30,14 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import (JacobianWrtVariable, MultibodyForces_, PrismaticJoint, RevoluteJoint,
-                                    WeldJoint)
+from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces_
 from pydrake.symbolic import Expression, ExpressionKind, MakeVectorVariable
 
 from cmms_drake.errors import CmmsError, check_count
-from cmms_drake.model import build_plant, models_directory
-from cmms_drake.robots import arm_joints, load_arm
+from cmms_drake.layout import PlantLayout, arm_structure_key, plant_layout
+from cmms_drake.model import models_directory
+from cmms_drake.robots import load_arm
 from cmms_drake.system import as_system
-
-#: Joint types the generated functions support (others raise CmmsError).
-SUPPORTED_JOINTS = (RevoluteJoint.kTypeName, PrismaticJoint.kTypeName, WeldJoint.kTypeName)
 
 
 class CoefficientArrays(NamedTuple):
@@ -180,7 +177,7 @@ _LOCK = threading.Lock()
 def _arm_function(arm, key, joint_names, tip_name, generate):
     """The cached function that ``generate`` (:func:`_generate`: an :class:`ArmFunction`;
     :func:`_generate_kinematics`: an :class:`ArmKinematicsFunction`) makes of ``arm`` (a
-    :class:`~cmms_drake.system.Arm`) whose structure is ``key`` (:func:`arm_structure_key`),
+    :class:`~cmms_drake.system.Arm`) whose structure is ``key`` (:func:`~cmms_drake.layout.arm_structure_key`),
     generated on first use. Thread-safe: one lock serializes generation, so threads asking at
     once get one function."""
     with _LOCK:
@@ -194,43 +191,6 @@ def clear_cache():
     """Forget every generated function."""
     with _LOCK:
         _CACHE.clear()
-
-
-def arm_structure_key(plant, instance, tip):
-    """What the dynamics of an arm in its base frame depend on, as a hashable tuple.
-
-    The bodies (name, spatial inertia), the joints (type, bodies, frame poses, axis, rotor
-    inertia and gear ratio, except the base's weld pose in the world), the moving joints'
-    order and the end-effector frame ``tip``'s pose in its body.
-
-    Raises:
-        CmmsError: a joint type other than :data:`SUPPORTED_JOINTS`.
-    """
-    def pose(frame):
-        X = frame.GetFixedPoseInBodyFrame()
-        return frame.body().name(), tuple(X.GetAsMatrix34().ravel())
-
-    actuators = {plant.get_joint_actuator(i).joint().index(): plant.get_joint_actuator(i)
-                 for i in plant.GetJointActuatorIndices(instance)}
-    bodies = tuple((plant.get_body(i).name(), tuple(plant.get_body(i).default_spatial_inertia()
-                                                    .CopyToFullMatrix6().ravel()))
-                   for i in plant.GetBodyIndices(instance))
-    joints = []
-    for joint in (plant.get_joint(i) for i in plant.GetJointIndices(instance)):
-        if joint.type_name() not in SUPPORTED_JOINTS:
-            raise CmmsError(f"symbolic coefficients support {SUPPORTED_JOINTS} joints; "
-                            f"{joint.name()!r} is a {joint.type_name()} joint")
-        to_world = joint.parent_body().index() == plant.world_body().index()
-        parent = None if to_world else pose(joint.frame_on_parent())  # the base's pose is not structure
-        parameters = (joint.revolute_axis() if isinstance(joint, RevoluteJoint) else
-                      joint.translation_axis() if isinstance(joint, PrismaticJoint) else
-                      () if to_world else joint.X_FM().GetAsMatrix34().ravel())
-        actuator = actuators.get(joint.index())
-        rotor = () if actuator is None else (actuator.default_rotor_inertia(), actuator.default_gear_ratio())
-        joints.append((joint.name(), joint.type_name(), parent, pose(joint.frame_on_child()),
-                       tuple(parameters), rotor))
-    order = tuple(joint.name() for joint in arm_joints(plant, instance))
-    return bodies, tuple(joints), order, pose(tip)
 
 
 def _parsed(arm, key, tip_name):
@@ -434,8 +394,9 @@ class SymbolicCoefficients:
 
     Args:
         system: a :class:`~cmms_drake.system.CooperativeSystem` (or a paper Scenario).
-        model: its :class:`~cmms_drake.model.CmmsModel` (default: ``build_plant(system)``),
-            the object a free body.
+        model: its :class:`~cmms_drake.model.CmmsModel`, the object a free body, or that
+            plant's :class:`~cmms_drake.layout.PlantLayout` (default: the system's remembered
+            :func:`~cmms_drake.layout.plant_layout`, its plant built only if none is remembered).
         p_EP: each arm's point P in its end-effector frame E whose Jacobian J_i is, (K,) of
             shape (3,), m; default the object's origin O (rigid contact) or E's origin (soft).
 
@@ -445,28 +406,26 @@ class SymbolicCoefficients:
 
     def __init__(self, system, model=None, p_EP=None):
         self.system = as_system(system)
-        self.model = build_plant(self.system) if model is None else model
-        plant, model, K = self.model.plant, self.model, self.system.num_arms
-        if model.welded_to is not None:
+        K = self.system.num_arms
+        #: The :class:`~cmms_drake.layout.PlantLayout` the terms are placed by.
+        self.layout = (plant_layout(self.system)[0] if model is None else
+                       model if isinstance(model, PlantLayout) else PlantLayout.of(model))
+        if self.layout.welded_to is not None:
             raise CmmsError("symbolic coefficients need the object as a free body (not welded to an arm)")
         self._soft = self.system.contact == "soft"
         if p_EP is None:
             p_EP = [np.zeros(3) if self._soft else arm.grasp.translation() for arm in self.system.arms]
         self._p_EP = np.array(p_EP, dtype=float).reshape(K, 3)
-        self.slices = model.joint_slices()
-        self._arm_v = np.concatenate([model.arm_velocity_indices(k) for k in range(K)])
-        start = model.bar.floating_velocities_start_in_v()
-        self._bar_v = np.arange(start, start + 6)
-        context = plant.CreateDefaultContext()
-        gravity = plant.gravity_field().gravity_vector()
+        self.slices = self.layout.slices
+        self._arm_v = self.layout.velocity_indices()
+        self._bar_v = self.layout.object_velocities()
+        gravity = np.array(self.system.gravity, dtype=float)
         self.functions, self._bases, self._structures = [], [], []
         for k, arm in enumerate(self.system.arms):
-            instance, tip = model.arms[k], model.tips[k]
-            structure = (arm_structure_key(plant, instance, tip),
-                         [joint.name() for joint in arm_joints(plant, instance)], tip.name())
+            structure = self.layout.structure(k)
             self._structures.append(structure)
             self.functions.append(_arm_function(arm, *structure, _generate))
-            X_WB = _base_frame(plant, instance).CalcPoseInWorld(context)
+            X_WB = self.layout.base_pose(k)
             self._bases.append((X_WB.rotation().matrix(), X_WB.translation(),
                                 X_WB.rotation().inverse().multiply(gravity)))
         self._groups = []  # (function, arms, joint columns (arms, n), p_EP and g_B (3, arms, 1))
@@ -475,7 +434,7 @@ class SymbolicCoefficients:
             columns = np.array([np.arange(self.slices[k].start, self.slices[k].stop) for k in arms])
             self._groups.append((function, arms, columns, self._p_EP[arms].T[:, :, None],
                                  np.array([self._bases[k][2] for k in arms]).T[:, :, None]))
-        inertia = model.bar.default_spatial_inertia()
+        inertia = self.system.object.spatial_inertia()
         if not np.allclose(inertia.get_com(), 0.0):
             raise CmmsError("symbolic coefficients need the object's frame at its centre of mass")
         self._mass, self._inertia = inertia.get_mass(), inertia.CalcRotationalInertia().CopyToFullMatrix3()
@@ -497,8 +456,8 @@ class SymbolicCoefficients:
 
     @classmethod
     def of(cls, dynamics):
-        """The coefficients of a :class:`~cmms_drake.dynamics.PathDynamics` (its plant and points)."""
-        return cls(dynamics.system, dynamics.model, dynamics._p_EP)
+        """The coefficients of a :class:`~cmms_drake.dynamics.PathDynamics` (its layout and points)."""
+        return cls(dynamics.system, dynamics.layout, dynamics._p_EP)
 
     def evaluate(self, q, R, p, V1, V2):
         """The :class:`CoefficientArrays` at m points.
@@ -551,12 +510,3 @@ class SymbolicCoefficients:
         c_g = np.zeros_like(H)
         c_g[:, 3:] = -self._mass * self._gravity
         return H, c_v, c_g
-
-
-def _base_frame(plant, instance):
-    """The frame of arm ``instance`` welded to the world."""
-    world = plant.world_body().index()
-    for joint in (plant.get_joint(i) for i in plant.GetJointIndices(instance)):
-        if joint.parent_body().index() == world:
-            return joint.frame_on_child()
-    raise CmmsError(f"{plant.GetModelInstanceName(instance)} is not welded to the world")

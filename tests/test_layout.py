@@ -1,0 +1,135 @@
+"""Plant layouts: planning a system whose layout is remembered builds no plant, and plans as
+from its own plant; what tells layouts apart; the plant built later is checked against it."""
+
+import dataclasses
+import os
+import threading
+
+import numpy as np
+import pytest
+
+import cmms_drake
+from cmms_drake import CmmsError, CmmsProblem, PathDynamics, build_plant, check_plan, paper_scenario
+from cmms_drake import layout
+from cmms_drake.examples import three_planar_arms
+from cmms_drake.layout import PlantLayout, built_plant, clear_layouts, layout_key, plant_layout
+from cmms_drake.model import ARM_URL
+from cmms_drake.planning import plan as unchecked_plan  # (not the tests' checked plan(): it builds the plant)
+from test_symbolic_dynamics import spatial_arm_file, spatial_system
+
+
+
+@pytest.fixture
+def builds(monkeypatch):
+    """The systems whose plant the layouts build, in order."""
+    built = []
+
+    def counted(system, *args, **options):
+        built.append(system)
+        return build_plant(system, *args, **options)
+
+    monkeypatch.setattr(layout, "build_plant", counted)
+    return built
+
+
+def test_a_new_payload_is_planned_without_a_plant_as_from_its_own(builds):
+    clear_layouts()
+    CmmsProblem(paper_scenario("5.1"))
+    assert len(builds) == 1  # its layout read from its plant
+    heavier = CmmsProblem(paper_scenario("5.1", object_mass=2.7))
+    planned = unchecked_plan(heavier.scenario, "lpp", problem=heavier)
+    assert len(builds) == 1 and heavier.dynamics._model is None
+    # the same plan as from a layout read from this system's own plant
+    clear_layouts()
+    own = CmmsProblem(paper_scenario("5.1", object_mass=2.7))
+    assert len(builds) == 2
+    again = unchecked_plan(own.scenario, "lpp", problem=own)
+    assert again.traversal_time == planned.traversal_time
+    np.testing.assert_array_equal(again.sdot, planned.sdot)
+    assert planned.traversal_time != unchecked_plan(paper_scenario("5.1"), "lpp").traversal_time  # the mass counts
+    # the plant built on first use holds the plan within its limits by inverse dynamics
+    check = check_plan(planned, 10)
+    assert len(builds) == 3 and heavier.dynamics.plant is heavier.dynamics.model.plant
+    assert check.torque_ratio <= 1.011
+    assert PlantLayout.of(heavier.dynamics.model) == heavier.dynamics.layout
+
+
+def test_layouts_tell_apart_what_places_the_joints(tmp_path):
+    system = paper_scenario("5.1").to_system()
+    arm = system.arms[0]
+    key = layout_key(system)
+    assert layout_key(paper_scenario("5.3", object_mass=3.0, path_end=(0.6, 1.3)).to_system()) == key
+    others = [dataclasses.replace(arm, base_pose=arm.base_pose.multiply(cmms_drake.model.plane_to_world((0.1, 0.0)))),
+              dataclasses.replace(arm, name="left"), dataclasses.replace(arm, end_effector_frame="link3"),
+              dataclasses.replace(arm, effort_limits=cmms_drake.FROM_MODEL)]
+    for other in others:
+        assert layout_key(dataclasses.replace(system, arms=(other, system.arms[1]))) != key
+    renamed = dataclasses.replace(system, object=dataclasses.replace(system.object, name="box"))
+    assert layout_key(renamed) != key
+    assert layout_key(three_planar_arms()) != key
+
+
+def test_a_rewritten_model_file_is_a_new_layout(tmp_path, builds):
+    system = spatial_system(tmp_path)
+    first, model = plant_layout(system)
+    assert model is not None and plant_layout(system) == (first, None)
+    path = spatial_arm_file(tmp_path, mass_scale=1.0)
+    text = open(path).read()
+    with open(path, "w") as file:  # heavier links, the same file
+        file.write(text.replace("<mass>1.75</mass>", "<mass>2.75</mass>"))
+    stat = os.stat(path)
+    os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000))
+    second, model = plant_layout(system)
+    assert model is not None and second != first
+    assert second.arms[0].structure != first.arms[0].structure
+
+
+def test_arms_of_model_functions_are_not_remembered(builds):
+    system = paper_scenario("5.1").to_system()
+
+    def add(plant):
+        return cmms_drake.robots.load_arm(plant, ARM_URL, "added", cmms_drake.model.plane_to_world((0.0, 0.0)),
+                                          package_paths={"cmms_drake": cmms_drake.model.models_directory()})
+
+    made = dataclasses.replace(system, arms=(dataclasses.replace(system.arms[0], model=add), system.arms[1]))
+    assert layout_key(made) is None
+    assert plant_layout(made)[1] is not None and plant_layout(made)[1] is not None
+    assert len(builds) == 2
+
+
+def test_a_plant_that_places_its_joints_otherwise_is_refused():
+    three = plant_layout(three_planar_arms())[0]
+    with pytest.raises(CmmsError, match="places its joints otherwise"):
+        built_plant(paper_scenario("5.1"), three)
+    assert built_plant(three_planar_arms(), three).plant.num_velocities() == three.num_velocities
+
+
+def test_a_remembered_layout_still_checks_the_limit_overrides():
+    system = paper_scenario("5.1").to_system()
+    plant_layout(system)
+    wrong = dataclasses.replace(system, arms=(dataclasses.replace(system.arms[0], effort_limits=(10.0, 10.0)),
+                                              system.arms[1]))
+    with pytest.raises(CmmsError, match="has 3 joints but 2 effort_limits"):
+        PathDynamics(wrong)
+    clear_layouts()
+    with pytest.raises(CmmsError, match="has 3 joints but 2 effort_limits"):
+        PathDynamics(wrong)
+
+
+def test_threads_share_one_plant_built_on_first_use():
+    plant_layout(paper_scenario("5.1"))
+    dynamics = PathDynamics(paper_scenario("5.1", object_mass=2.2))
+    assert dynamics._model is None
+    models, barrier = [], threading.Barrier(4)
+
+    def read():
+        barrier.wait()
+        models.append(dynamics.model)
+
+    threads = [threading.Thread(target=read) for _ in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert len(models) == 4 and all(model is models[0] for model in models)
+    assert dynamics.context is dynamics.context
