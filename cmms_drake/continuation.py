@@ -32,12 +32,20 @@ the joint path has jumps of O(h^5) halfway between samples.
 
 The joint limits are honoured by the start IK and checked at the samples (not between them).
 
+The march (the start IK and the samples, or the problem it found) is remembered per arm
+structure, base pose, limits and place in its plant, X_EO, nominal configuration, sample count,
+name and the path's poses and derivatives at the samples and halfway between (their digest): a new
+payload or set of torque limits of the same arms along the same path, in a plant of its own, takes
+the same samples without marching again (it would march to the same ones; hundreds of
+milliseconds for a 6-joint arm). :func:`clear_marches` forgets them.
+
 Singularities: sigma_r / sigma_1 (the r-th and the largest singular values of J) must stay above
 :data:`SINGULARITY_THRESHOLD` everywhere. Between samples a drop towards zero is found where the
 sampled ratio has a local minimum that extrapolates towards zero, or where det J changes sign
 (n = r); a golden-section search locates the lowest point to 1e-9 in s.
 """
 
+import hashlib
 import threading
 from typing import NamedTuple
 
@@ -50,6 +58,7 @@ from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceInde
 from pydrake.solvers import Solve
 
 from cmms_drake.errors import CmmsError, UnreachableError, check_count, plain
+from cmms_drake.layout import arm_structure_key, world_weld_frame
 from cmms_drake.pose_path import as_pose_path
 
 #: sigma_r / sigma_1 below this is a singular arm. Above it J's condition number is < 1e6, so the
@@ -104,6 +113,50 @@ class _Points(NamedTuple):
     ddq: np.ndarray
     margin: np.ndarray
     sign: np.ndarray
+
+
+class _March(NamedTuple):
+    """What a :class:`ContinuationJointPath` keeps of its march: the task rank and redundancy,
+    U0 (6, r) (None if the start failed), the samples (read-only; None if the start failed) and
+    the message of the problem found (None: the arm follows the whole path)."""
+
+    rank: int
+    redundant: bool
+    basis: object
+    samples: object
+    problem: object
+
+
+#: Marches remembered (the oldest forgotten first): a new payload or set of limits of arms seen
+#: before, along the same path, does not march again.
+MAX_MARCHES = 64
+_MARCHES, _MARCHES_LOCK = {}, threading.Lock()
+
+
+def _remembered_march(key, march):
+    """The :class:`_March` remembered for ``key``, else ``march()``'s, remembered (thread-safe;
+    threads asking at once may each march). None as a key is never remembered."""
+    if key is None:
+        return march()
+    with _MARCHES_LOCK:
+        known = _MARCHES.get(key)
+    if known is not None:
+        return known
+    known = march()
+    for array in (known.basis, *(known.samples or ())):
+        if array is not None:
+            array.setflags(write=False)
+    with _MARCHES_LOCK:
+        if len(_MARCHES) >= MAX_MARCHES:
+            del _MARCHES[next(iter(_MARCHES))]
+        _MARCHES[key] = known
+    return known
+
+
+def clear_marches():
+    """Forget every remembered march."""
+    with _MARCHES_LOCK:
+        _MARCHES.clear()
 
 
 def _take(parts, index):
@@ -203,6 +256,16 @@ class _ArmKinematics:
         self._lock = threading.Lock()
         self._check_welded()
         self._autodiff = None
+
+    @property
+    def generated(self):
+        """Whether generated kinematics answer for many configurations at once."""
+        return self._generated is not None
+
+    @property
+    def has_jacobian_rate(self):
+        """Whether :meth:`enable_jacobian_rate` was called."""
+        return self._autodiff is not None
 
     def _check_welded(self):
         J = self.plant.CalcJacobianSpatialVelocity(self.context, _KV, self.frame, self.p_EO,
@@ -307,6 +370,15 @@ class ContinuationJointPath:
         self._kinematics = _ArmKinematics(plant, instance, end_effector_frame, X_EO, self.name,
                                           _check_kinematics(kinematics, plant.num_positions(instance), self.name))
         nominal = self._check_nominal(nominal_positions)
+        march = _remembered_march(self._march_key(nominal), lambda: self._marched(nominal))
+        self._rank, self._redundant, self._basis, self._samples, problem = march
+        if self._redundant and not self._kinematics.has_jacobian_rate:
+            self._kinematics.enable_jacobian_rate()
+        if problem is not None:
+            raise UnreachableError(problem)
+
+    def _marched(self, nominal):
+        """The :class:`_March` from the start IK over the samples (the problem found, if any)."""
         self._rank = self._generic_rank(nominal)
         self._redundant = self.num_positions > self._rank
         if self._redundant:
@@ -314,11 +386,36 @@ class ContinuationJointPath:
                 raise CmmsError(f"{self.name} is redundant ({self.num_positions} joints for a task of "
                                 f"rank {self._rank}): it needs nominal_positions")
             self._kinematics.enable_jacobian_rate()
-        self._samples, lost = self._march(self._start(nominal))
+        self._basis = None
+        try:
+            self._samples, lost = self._march(self._start(nominal))
+        except UnreachableError as error:  # the start, or a motion outside J's range on the way
+            return _March(self._rank, self._redundant, self._basis, None, str(error))
         problems = [self._lost_problem(lost), self._singularity_problem(), self._limit_problem()]
         found = [problem for problem in problems if problem is not None]
-        if found:
-            raise UnreachableError(min(found)[1])
+        return _March(self._rank, self._redundant, self._basis, self._samples, min(found)[1] if found else None)
+
+    def _march_key(self, nominal):
+        """What the march depends on, hashable (None if the arm's structure has no key): the
+        arm's structure, base pose, limits and place in the plant, X_EO, the nominal, the
+        samples, the name (in messages), whether generated kinematics answer, and the path's
+        poses and derivatives at the samples and halfway between (a digest)."""
+        kin = self._kinematics
+        try:
+            structure = arm_structure_key(kin.plant, kin.instance, kin.frame)
+            base = world_weld_frame(kin.plant, kin.instance).CalcPoseInWorld(kin.context)
+        except CmmsError:
+            return None
+        try:
+            points = self._path.evaluate_many(np.linspace(0.0, 1.0, 2 * self._num_samples - 1))
+        except CmmsError:  # (a bad path: the march names where)
+            return None
+        digest = hashlib.blake2b(digest_size=32)
+        for array in (*points, base.GetAsMatrix34(), kin.X_EO.GetAsMatrix34(), kin.lower, kin.upper,
+                      kin.plant.GetPositions(kin.context), kin.positions):
+            digest.update(np.ascontiguousarray(array).tobytes())
+        return (structure, digest.digest(), None if nominal is None else nominal.tobytes(), self._num_samples,
+                self.name, kin.generated)
 
     @property
     def num_positions(self):

@@ -48,9 +48,11 @@ class MissingExtraError(CmmsError):
     """An optional dependency of cmms_drake is not installed (the message says how to get it)."""
 
 
+@functools.lru_cache(maxsize=1)
 def example_robot_data_directory():
     """The ``share/example-robot-data`` directory of the installed ``example-robot-data``
-    distribution (a cmeel package); it holds ``robots/<robot>_description/...``.
+    distribution (a cmeel package); it holds ``robots/<robot>_description/...`` (found once per
+    process: reading the distribution's file list takes tens of milliseconds).
 
     Raises:
         MissingExtraError: the distribution is not installed (or has no such directory).

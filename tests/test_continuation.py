@@ -8,7 +8,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, SpatialInertia
 
-from cmms_drake.continuation import ContinuationJointPath
+from cmms_drake.continuation import ContinuationJointPath, clear_marches
 from cmms_drake.errors import CmmsError, UnreachableError
 from cmms_drake.model import ARM_URL, add_package_path
 from cmms_drake.path import ObjectPath, PathPoint, StraightLinePath
@@ -389,3 +389,57 @@ def test_newton_steps_solve_square_jacobians_and_fall_back_to_the_svd():
     np.testing.assert_array_equal(steps, expected)
     planar = rng.normal(size=(4, 6, 3))  # not square: the SVD's minimum-norm steps
     np.testing.assert_array_equal(_newton_steps(planar, error[:4], 3), _Task.of(planar, 3).solve(error[:4]))
+
+
+class Marched(Exception):
+    """A march was asked for."""
+
+
+def test_a_march_is_remembered_for_the_same_arm_grasp_and_path(monkeypatch):
+    clear_marches()
+    first = planar_joint_path(np.array([0.5, 1.5, -2.0]))  # marches, in a plant of its own
+    marched = []
+
+    def refused(self, start):
+        marched.append(start)
+        raise Marched
+
+    monkeypatch.setattr(ContinuationJointPath, "_march", refused)
+    again = planar_joint_path(np.array([0.5, 1.5, -2.0]))  # another plant of the same arms
+    assert marched == []
+    np.testing.assert_array_equal(again.sample_positions, first.sample_positions)
+    s = np.linspace(0.0, 1.0, 37)
+    for mine, theirs in zip(again.evaluate_many(s), first.evaluate_many(s)):
+        np.testing.assert_array_equal(mine, theirs)
+    with pytest.raises(ValueError, match="read-only"):
+        again._samples.q[0, 0] = 0.0
+    # what tells marches apart: the path (by its values), the nominal, the grasp, the name
+    shifted = PlanarPosePath(StraightLinePath((0.35, 1.0), (0.65, 1.41)))
+    for variant in (lambda: planar_joint_path(np.array([0.5, 1.5, -2.0]), shifted),
+                    lambda: planar_joint_path(np.array([0.5, 1.5, -1.9])),
+                    lambda: ContinuationJointPath(*planar_plant(), RigidTransform([0.0, 0.0, 0.01]), PLANAR_PATH,
+                                                  np.array([0.5, 1.5, -2.0]), "arm 2"),
+                    lambda: ContinuationJointPath(*planar_plant(), RigidTransform(), PLANAR_PATH,
+                                                  np.array([0.5, 1.5, -2.0]), "left arm")):
+        with pytest.raises(Marched):
+            variant()
+    assert len(marched) == 4
+    # an equal path of its own values, and a fresh march, give the very same samples
+    equal = PlanarPosePath(StraightLinePath((0.35, 1.0), (0.65, 1.4)))
+    np.testing.assert_array_equal(planar_joint_path(np.array([0.5, 1.5, -2.0]), equal).sample_positions,
+                                  first.sample_positions)
+    monkeypatch.undo()
+    clear_marches()
+    np.testing.assert_array_equal(planar_joint_path(np.array([0.5, 1.5, -2.0])).sample_positions,
+                                  first.sample_positions)
+
+
+def test_a_march_that_fails_is_remembered_with_its_reason(monkeypatch):
+    clear_marches()
+    path = PlanarPosePath(StraightLinePath((2.5, 1.0), (2.6, 1.0)))
+    with pytest.raises(UnreachableError) as first:
+        planar_joint_path(np.array([0.0, 1.0, -1.0]), path)
+    monkeypatch.setattr(ContinuationJointPath, "_start", lambda self, nominal: pytest.fail("marched again"))
+    with pytest.raises(UnreachableError) as again:
+        planar_joint_path(np.array([0.0, 1.0, -1.0]), path)
+    assert str(again.value) == str(first.value)

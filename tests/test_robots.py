@@ -339,6 +339,7 @@ def test_missing_example_robot_data_says_which_extra(monkeypatch):
         raise importlib.metadata.PackageNotFoundError(name)
 
     monkeypatch.setattr(importlib.metadata, "distribution", absent)
+    robots.example_robot_data_directory.cache_clear()  # (found once per process)
     with pytest.raises(robots.MissingExtraError, match=r"pip install 'cmms_drake\[robots\]'"):
         robots.ur5_urdf()
     assert issubclass(robots.MissingExtraError, CmmsError)
