@@ -9,7 +9,8 @@ limits only) at the same gridpoints. Our plans include their torque check betwee
 gridpoints and plan()'s final checks (``torque_tolerance`` default) unless marked
 "unchecked". Then the UR5 pair's LPP against Drake's Toppra on its welded alpha = 1 problem,
 a plan's trajectories after planning, a plan of a scenario never seen before against a cached
-one, and the first plan() of a fresh process with and without the compiled kernels' cache.
+one (case 5.1, and a new payload of the UR5 pair), and the first plan() of a fresh process with
+and without the compiled kernels' cache.
 Machines are shared and noisy: read the ratios, not the times.
 """
 
@@ -126,6 +127,14 @@ def new_scenarios(repeats, N=100):
             lambda: plan(paper_scenario("5.1", object_mass=float(next(masses))), method, gridpoints=grid)], repeats)
         print(f"{method.upper()}, case 5.1, N = {N}: cached problem {1e3 * warm:.1f} ms, new scenario "
               f"{1e3 * cold:.1f} ms ({cold / warm:.2f} x)")
+    ur5 = ur5_pair(velocity_limits=None)
+    cached = CmmsProblem(ur5)
+    warm, cold = median_times([
+        lambda: plan(ur5, "lpp", gridpoints=grid, problem=cached),
+        lambda: plan(ur5_pair(velocity_limits=None, object_mass=float(next(masses)) + 2.0), "lpp",
+                     gridpoints=grid)], repeats)
+    print(f"LPP, UR5 pair, N = {N}: cached problem {1e3 * warm:.1f} ms, new payload {1e3 * cold:.1f} ms "
+          f"({cold / warm:.2f} x)")
 
 
 def first_plans():

@@ -147,7 +147,7 @@ def _remembered_march(key, march):
         if array is not None:
             array.setflags(write=False)
     with _MARCHES_LOCK:
-        if len(_MARCHES) >= MAX_MARCHES:
+        if key not in _MARCHES and len(_MARCHES) >= MAX_MARCHES:
             del _MARCHES[next(iter(_MARCHES))]
         _MARCHES[key] = known
     return known

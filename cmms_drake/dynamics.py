@@ -257,10 +257,11 @@ class PathDynamics:
     def model(self):
         """The system's :class:`~cmms_drake.model.CmmsModel`, built on first use (planning the
         paper's arms needs only the :attr:`layout`, a :class:`~cmms_drake.layout.PlantLayout`)."""
-        with self.lock:
-            if self._model is None:
-                self._model = built_plant(self.system, self.layout)
-            return self._model
+        if self._model is None:
+            with self.lock:
+                if self._model is None:
+                    self._model = built_plant(self.system, self.layout)
+        return self._model
 
     @property
     def plant(self):
@@ -270,10 +271,11 @@ class PathDynamics:
     @property
     def context(self):
         """The plant's context this object sets its states in (hold :attr:`lock` to use it)."""
-        with self.lock:
-            if self._context is None:
-                self._context = self.plant.CreateDefaultContext()
-            return self._context
+        if self._context is None:
+            with self.lock:
+                if self._context is None:
+                    self._context = self.plant.CreateDefaultContext()
+        return self._context
 
     def _arm_path(self, k):
         arm = self.system.arms[k]

@@ -27,7 +27,8 @@ from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, WeldJoint
 
 from cmms_drake.errors import CmmsError
 from cmms_drake.kinematics import ArmGeometry
-from cmms_drake.model import ModelLimits, build_plant, model_limits, models_directory, system_joint_limits
+from cmms_drake.model import (ModelLimits, build_plant, effort_override, model_limits, models_directory,
+                              system_joint_limits)
 from cmms_drake.robots import arm_joints, model_version
 from cmms_drake.system import as_system
 
@@ -44,7 +45,8 @@ class ArmLayout(NamedTuple):
     Attributes:
         velocities, positions: its moving joints' indices in the plant's generalized
             velocities and positions, (n_i,).
-        limits: its model's :class:`~cmms_drake.model.ModelLimits`.
+        limits: its model's :class:`~cmms_drake.model.ModelLimits` (without effort limits where
+            its system overrides them).
         base_pose: X_WB of the frame welded to the world, its 3 x 4 matrix by rows (12,), m.
         geometry: its planar (base (x, y), link lengths) as :meth:`CmmsModel.arm_geometry
             <cmms_drake.model.CmmsModel.arm_geometry>` reads them, m.
@@ -76,8 +78,9 @@ class PlantLayout(NamedTuple):
     welded_to: object
 
     @classmethod
-    def of(cls, model):
-        """The layout of a finalized :class:`~cmms_drake.model.CmmsModel`."""
+    def of(cls, model, system):
+        """The layout of ``system``'s finalized :class:`~cmms_drake.model.CmmsModel` ``model``."""
+        system = as_system(system)
         plant = model.plant
         context = plant.CreateDefaultContext()
         arms = []
@@ -91,7 +94,8 @@ class PlantLayout(NamedTuple):
                 structure = str(error)
             arms.append(ArmLayout(
                 tuple(int(joint.velocity_start()) for joint in joints),
-                tuple(int(joint.position_start()) for joint in joints), model_limits(model, k),
+                tuple(int(joint.position_start()) for joint in joints),
+                model_limits(model, k, not isinstance(system.arms[k].effort_limits, str)),
                 tuple(world_weld_frame(plant, instance).CalcPoseInWorld(context).GetAsMatrix34().ravel()),
                 None if geometry is None else (tuple(geometry.base), tuple(geometry.lengths)), structure))
         start = None if model.welded_to is not None else int(model.bar.floating_velocities_start_in_v())
@@ -157,7 +161,8 @@ def layout_key(system):
         if callable(arm.model):
             return None
         packages = {"cmms_drake": models_directory(), **dict(arm.package_paths)}
-        arms.append((model_version(arm.model, arm.label(k), packages), arm.label(k), arm.end_effector_frame,
+        name = arm.label(k).replace(" ", "")  # (as add_cmms_model names it in errors)
+        arms.append((model_version(arm.model, name, packages), arm.label(k), arm.end_effector_frame,
                      arm.base_frame, tuple(arm.base_pose.GetAsMatrix34().ravel()), arm.package_paths,
                      isinstance(arm.effort_limits, str)))
     return tuple(arms), system.object.name
@@ -173,39 +178,36 @@ def plant_layout(system):
 
     Raises:
         CmmsError: as :func:`~cmms_drake.model.build_plant` (a remembered layout is checked
-            against the system's limit overrides, as building the plant would).
+            for what that checks beyond the key: the effort overrides' lengths).
     """
+    system = as_system(system)
     key = layout_key(system)
     with _LOCK:
         layout = _LAYOUTS.get(key)
     if layout is not None:
-        layout.joint_limits(system)  # an override of the wrong length: build_plant's error
+        for k, (arm, placed) in enumerate(zip(system.arms, layout.arms)):
+            effort_override(arm, arm.label(k), len(placed.velocities))
         return layout, None
     model = build_plant(system)
-    layout = PlantLayout.of(model)
+    layout = PlantLayout.of(model, system)
     if key is not None:
         with _LOCK:
-            if len(_LAYOUTS) >= MAX_LAYOUTS:
+            if key not in _LAYOUTS and len(_LAYOUTS) >= MAX_LAYOUTS:
                 del _LAYOUTS[next(iter(_LAYOUTS))]
             _LAYOUTS[key] = layout
     return layout, model
 
 
 def built_plant(system, layout):
-    """``build_plant(system)``, checked to place the joints and the object where the remembered
-    ``layout`` does (what the arrays planned with index by).
+    """``build_plant(system)``, checked to have the remembered ``layout`` (the one planned with).
 
     Raises:
-        CmmsError: the plant places them elsewhere (a model file changed in place?).
+        CmmsError: the plant's layout differs (an arm's model file changed in place?).
     """
     model = build_plant(system)
-    placed = ([(tuple(model.arm_velocity_indices(k).tolist()), tuple(model.arm_position_indices(k).tolist()))
-               for k in range(len(model.arms))], int(model.plant.num_velocities()),
-              None if model.welded_to is not None else int(model.bar.floating_velocities_start_in_v()))
-    if placed != ([(arm.velocities, arm.positions) for arm in layout.arms], layout.num_velocities,
-                  layout.object_velocity_start):
-        raise CmmsError(f"the plant of {as_system(system).name!r} built now places its joints otherwise than "
-                        "the one planned with (an arm's model file changed in place?)")
+    if PlantLayout.of(model, system) != layout:
+        raise CmmsError(f"the plant of {as_system(system).name!r} built now differs from the one planned with "
+                        "(an arm's model file changed in place since?): prepare the problem again")
     return model
 
 

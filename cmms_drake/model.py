@@ -131,7 +131,7 @@ def add_cmms_model(plant, system, weld_object_to=None):
                             f"(its model {arm.model})")
         arms.append(instance)
         tips.append(plant.GetFrameByName(arm.end_effector_frame, instance))
-    bar = _add_object(plant, system.object)
+    bar = _add_object(plant, system.object, len(system.arms))
     grasps = [plant.AddFrame(FixedOffsetFrame(f"grasp_{k + 1}", bar.body_frame(), arm.grasp.inverse()))
               for k, arm in enumerate(system.arms)]
     if weld_object_to is None:
@@ -144,7 +144,13 @@ def add_cmms_model(plant, system, weld_object_to=None):
     return model
 
 
-def _add_object(plant, carried):
+def _add_object(plant, carried, num_arms):
+    if plant.HasModelInstanceNamed(carried.name):
+        raise CmmsError(f"the object's name {carried.name!r} is taken by another model instance of the "
+                        "plant (an arm's): name the object otherwise")
+    if carried.name in {f"grasp_{k + 1}" for k in range(num_arms)}:
+        raise CmmsError(f"the object's name {carried.name!r} is the name of one of its grasp frames: "
+                        "name the object otherwise")
     instance = plant.AddModelInstance(carried.name)
     body = plant.AddRigidBody(carried.name, instance, carried.spatial_inertia())
     if carried.geometry is not None and plant.geometry_source_is_registered():
@@ -153,13 +159,22 @@ def _add_object(plant, carried):
     return body
 
 
+def effort_override(arm, label, n):
+    """The effort limits (n,) that ``arm`` (named ``label``, with n joints) sets instead of its
+    model's, N m (inf: unbounded), or None if it takes its model's.
+
+    Raises:
+        CmmsError: it gives other than n of them.
+    """
+    return None if isinstance(arm.effort_limits, str) else _override(arm.effort_limits, n, label, "effort_limits")
+
+
 def _set_effort_limits(model, system):
     for k, arm in enumerate(system.arms):
-        if isinstance(arm.effort_limits, str):
-            continue
         joints = model.arm_joints(k)
-        limits = np.full(len(joints), np.inf) if arm.effort_limits is None else np.array(arm.effort_limits)
-        _check_count(arm.label(k), "effort_limits", limits, len(joints))
+        limits = effort_override(arm, arm.label(k), len(joints))
+        if limits is None:
+            continue
         by_joint = actuators_by_joint(model.plant)
         for joint, limit in zip(joints, limits):
             if joint.index() in by_joint:
@@ -194,12 +209,13 @@ class JointLimits(NamedTuple):
 
 
 class ModelLimits(NamedTuple):
-    """One arm's joints and their limits as its model gives them (before a system's overrides),
-    each a tuple over the arm's moving joints (n_i,).
+    """One arm's joints and their limits as its model gives them, each a tuple over the arm's
+    moving joints (n_i,).
 
     Attributes:
         joints: the joints' names.
-        effort: each actuator's effort limit, N m (or N); None where the joint has no actuator.
+        effort: each actuator's effort limit, N m (or N), None where the joint has no actuator;
+            None as a whole where the system overrides them (its plant holds the overrides).
         velocity: rad/s (or m/s); acceleration: rad/s^2 (or m/s^2); inf where unbounded.
     """
 
@@ -209,10 +225,12 @@ class ModelLimits(NamedTuple):
     acceleration: tuple
 
 
-def model_limits(model, arm):
-    """The :class:`ModelLimits` of arm ``arm`` of a finalized ``model`` (a :class:`CmmsModel`)."""
+def model_limits(model, arm, overridden=False):
+    """The :class:`ModelLimits` of arm ``arm`` of a finalized ``model`` (a :class:`CmmsModel`);
+    ``overridden``: its system sets the effort limits (then not read: the plant holds those)."""
     joints, by_joint = model.arm_joints(arm), actuators_by_joint(model.plant)
     return ModelLimits(tuple(joint.name() for joint in joints),
+                       None if overridden else
                        tuple(None if joint.index() not in by_joint else float(by_joint[joint.index()].effort_limit())
                              for joint in joints),
                        tuple(abs(float(joint.velocity_upper_limits()[0])) for joint in joints),
@@ -226,7 +244,9 @@ def joint_limits(model, system):
         CmmsError: a joint whose model has no actuator or effort limit and no override
             (names the arm and the joint), or an override of the wrong length.
     """
-    return system_joint_limits(system, [model_limits(model, k) for k in range(len(model.arms))])
+    system = as_system(system)
+    return system_joint_limits(system, [model_limits(model, k, not isinstance(arm.effort_limits, str))
+                                        for k, arm in enumerate(system.arms)])
 
 
 def system_joint_limits(system, arm_limits):
@@ -238,8 +258,8 @@ def system_joint_limits(system, arm_limits):
     for k, (arm, limits) in enumerate(zip(system.arms, arm_limits)):
         label, n = arm.label(k), len(limits.joints)
         names += [f"{label} joint {j + 1}" for j in range(n)]
-        effort.append(_model_effort(limits, label) if isinstance(arm.effort_limits, str)
-                      else _override(arm.effort_limits, n, label, "effort_limits"))
+        override = effort_override(arm, label, n)
+        effort.append(_model_effort(limits, label) if override is None else override)
         for stacked, kind, own in ((velocity, "velocity_limits", limits.velocity),
                                    (acceleration, "acceleration_limits", limits.acceleration)):
             value = getattr(arm, kind)

@@ -315,8 +315,11 @@ def model_version(model, name, package_paths=None):
     Raises:
         CmmsError: as :func:`load_arm` for a missing model file or package.
     """
+    paths = tuple(sorted((str(package), os.fspath(directory)) for package, directory in (package_paths or {}).items()))
+    for package, directory in paths:  # (as _parser checks them)
+        if not os.path.isdir(directory):
+            raise CmmsError(f"arm {name!r}: package {package!r}'s directory {directory!r} does not exist")
     if "://" in model:
-        paths = tuple(sorted((str(package), os.fspath(directory)) for package, directory in (package_paths or {}).items()))
         path = _resolved_url(model, name, paths)
     else:
         path = os.path.abspath(model)  # (relative to the working directory of now)

@@ -396,7 +396,9 @@ class SymbolicCoefficients:
         system: a :class:`~cmms_drake.system.CooperativeSystem` (or a paper Scenario).
         model: its :class:`~cmms_drake.model.CmmsModel`, the object a free body, or that
             plant's :class:`~cmms_drake.layout.PlantLayout` (default: the system's remembered
-            :func:`~cmms_drake.layout.plant_layout`, its plant built only if none is remembered).
+            :func:`~cmms_drake.layout.plant_layout`, its plant built only if none is remembered):
+            where the arms' joints sit and how they are built. The object's mass and inertia
+            and gravity are the system's.
         p_EP: each arm's point P in its end-effector frame E whose Jacobian J_i is, (K,) of
             shape (3,), m; default the object's origin O (rigid contact) or E's origin (soft).
 
@@ -409,7 +411,7 @@ class SymbolicCoefficients:
         K = self.system.num_arms
         #: The :class:`~cmms_drake.layout.PlantLayout` the terms are placed by.
         self.layout = (plant_layout(self.system)[0] if model is None else
-                       model if isinstance(model, PlantLayout) else PlantLayout.of(model))
+                       model if isinstance(model, PlantLayout) else PlantLayout.of(model, self.system))
         if self.layout.welded_to is not None:
             raise CmmsError("symbolic coefficients need the object as a free body (not welded to an arm)")
         self._soft = self.system.contact == "soft"
@@ -434,9 +436,7 @@ class SymbolicCoefficients:
             columns = np.array([np.arange(self.slices[k].start, self.slices[k].stop) for k in arms])
             self._groups.append((function, arms, columns, self._p_EP[arms].T[:, :, None],
                                  np.array([self._bases[k][2] for k in arms]).T[:, :, None]))
-        inertia = self.system.object.spatial_inertia()
-        if not np.allclose(inertia.get_com(), 0.0):
-            raise CmmsError("symbolic coefficients need the object's frame at its centre of mass")
+        inertia = self.system.object.spatial_inertia()  # (about O, its centre of mass)
         self._mass, self._inertia = inertia.get_mass(), inertia.CalcRotationalInertia().CopyToFullMatrix3()
         self._gravity = gravity
 

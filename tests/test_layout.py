@@ -51,7 +51,7 @@ def test_a_new_payload_is_planned_without_a_plant_as_from_its_own(builds):
     check = check_plan(planned, 10)
     assert len(builds) == 3 and heavier.dynamics.plant is heavier.dynamics.model.plant
     assert check.torque_ratio <= 1.011
-    assert PlantLayout.of(heavier.dynamics.model) == heavier.dynamics.layout
+    assert PlantLayout.of(heavier.dynamics.model, heavier.system) == heavier.dynamics.layout
 
 
 def test_layouts_tell_apart_what_places_the_joints(tmp_path):
@@ -97,9 +97,9 @@ def test_arms_of_model_functions_are_not_remembered(builds):
     assert len(builds) == 2
 
 
-def test_a_plant_that_places_its_joints_otherwise_is_refused():
+def test_a_plant_of_another_layout_is_refused():
     three = plant_layout(three_planar_arms())[0]
-    with pytest.raises(CmmsError, match="places its joints otherwise"):
+    with pytest.raises(CmmsError, match="differs from the one planned with"):
         built_plant(paper_scenario("5.1"), three)
     assert built_plant(three_planar_arms(), three).plant.num_velocities() == three.num_velocities
 
@@ -133,3 +133,53 @@ def test_threads_share_one_plant_built_on_first_use():
         thread.join()
     assert len(models) == 4 and all(model is models[0] for model in models)
     assert dynamics.context is dynamics.context
+
+
+def test_a_layout_holds_no_overridden_effort_limits():
+    clear_layouts()
+    first = PathDynamics(paper_scenario("5.1"))  # arm 2 overridden: (100, 80, 50)
+    weaker = PathDynamics(paper_scenario("5.3"))  # arm 2 overridden: (70, 50, 30)
+    assert weaker.layout is first.layout and weaker.layout.arms[1].limits.effort is None
+    assert PlantLayout.of(weaker.model, weaker.system) == weaker.layout
+    np.testing.assert_array_equal(CmmsProblem(paper_scenario("5.3")).torque_limits, [100, 80, 50, 70, 50, 30])
+
+
+def test_a_remembered_layout_refuses_no_more_than_a_plant_does():
+    system = paper_scenario("5.1").to_system()
+    short = dataclasses.replace(system, arms=(dataclasses.replace(system.arms[0], velocity_limits=(1.0, 1.0)),
+                                              system.arms[1]))
+    clear_layouts()
+    assert PathDynamics(short).layout is PathDynamics(short).layout  # built, then remembered: both accept it
+    with pytest.raises(CmmsError, match="has 3 joints but 2 velocity_limits"):
+        CmmsProblem(short)
+
+
+def test_a_plant_built_after_its_model_file_changed_is_refused(tmp_path):
+    system = spatial_system(tmp_path)
+    layout = plant_layout(system)[0]
+    path = spatial_arm_file(tmp_path)
+    text = open(path).read()
+    with open(path, "w") as file:
+        file.write(text.replace("<mass>1.75</mass>", "<mass>2.75</mass>"))
+    with pytest.raises(CmmsError, match="differs from the one planned with"):
+        built_plant(system, layout)
+
+
+def test_the_object_may_not_take_an_arm_s_or_a_grasp_s_name():
+    system = paper_scenario("5.1").to_system()
+    for name in ("arm1", "grasp_2"):
+        renamed = dataclasses.replace(system, object=dataclasses.replace(system.object, name=name))
+        with pytest.raises(CmmsError, match=f"the object's name {name!r}"):
+            CmmsProblem(renamed)
+
+
+def test_a_missing_package_directory_is_refused_with_a_remembered_layout(tmp_path):
+    packages = tmp_path / "meshes"
+    packages.mkdir()
+    system = paper_scenario("5.1").to_system()
+    arm = dataclasses.replace(system.arms[0], package_paths={"meshes": str(packages)})
+    with_package = dataclasses.replace(system, arms=(arm, system.arms[1]))
+    CmmsProblem(with_package)
+    packages.rmdir()
+    with pytest.raises(CmmsError, match="package 'meshes''s directory .* does not exist"):
+        CmmsProblem(with_package)
