@@ -32,12 +32,16 @@ the joint path has jumps of O(h^5) halfway between samples.
 
 The joint limits are honoured by the start IK and checked at the samples (not between them).
 
-The march (the start IK and the samples, or the problem it found) is remembered per arm
-structure, base pose, limits and place in its plant, X_EO, nominal configuration, sample count,
-name and the path's poses and derivatives at the samples and halfway between (their digest): a new
-payload or set of torque limits of the same arms along the same path, in a plant of its own, takes
-the same samples without marching again (it would march to the same ones; hundreds of
-milliseconds for a 6-joint arm). :func:`clear_marches` forgets them.
+The march (the start IK and the samples, or the problem it found) is deterministic, and it is
+remembered: per the arm's kinematics as it sees them (the pose and Jacobian of the held point at
+seeded configurations, its limits and place in its plant), X_EO, nominal configuration, sample
+count, name and the path's poses and derivatives at the samples and halfway between; and it is
+reused only where the path gives the same values at every s the march evaluated it (between the
+samples too, where it searched). A new payload or set of torque limits of the same arms along the
+same path, in a plant of its own, so takes the samples the march would find again without marching
+(hundreds of milliseconds for a 6-joint arm). :func:`clear_marches` forgets them. The start IK
+bounds the arm's own joints by their limits (the other arms' stay at their default positions,
+whatever their limits).
 
 Singularities: sigma_r / sigma_1 (the r-th and the largest singular values of J) must stay above
 :data:`SINGULARITY_THRESHOLD` everywhere. Between samples a drop towards zero is found where the
@@ -58,7 +62,6 @@ from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceInde
 from pydrake.solvers import Solve
 
 from cmms_drake.errors import CmmsError, UnreachableError, check_count, plain
-from cmms_drake.layout import arm_structure_key, world_weld_frame
 from cmms_drake.pose_path import as_pose_path
 
 #: sigma_r / sigma_1 below this is a singular arm. Above it J's condition number is < 1e6, so the
@@ -117,14 +120,43 @@ class _Points(NamedTuple):
 
 class _March(NamedTuple):
     """What a :class:`ContinuationJointPath` keeps of its march: the task rank and redundancy,
-    U0 (6, r) (None if the start failed), the samples (read-only; None if the start failed) and
-    the message of the problem found (None: the arm follows the whole path)."""
+    U0 (6, r) (None if the start failed), the samples (read-only; None if the start failed), the
+    message of the problem found (None: the arm follows the whole path) and every s at which the
+    march evaluated the path (sorted, unique)."""
 
     rank: int
     redundant: bool
     basis: object
     samples: object
     problem: object
+    seen: object
+
+
+class _Recorded:
+    """A path whose evaluations are recorded: ``s``, the arrays of s it was asked for."""
+
+    def __init__(self, path):
+        self.path, self.s = path, []
+
+    def evaluate_many(self, s):
+        self.s.append(np.array(s, dtype=float).ravel())
+        return self.path.evaluate_many(s)
+
+
+def _digest(*arrays):
+    """A digest (32 bytes) of ``arrays``' values."""
+    digest = hashlib.blake2b(digest_size=32)
+    for array in arrays:
+        digest.update(np.ascontiguousarray(array, dtype=float).tobytes())
+    return digest.digest()
+
+
+def _seen_digest(path, seen):
+    """The digest of ``path``'s poses and derivatives at the s ``seen``, None if it fails there."""
+    try:
+        return _digest(*path.evaluate_many(seen))
+    except CmmsError:
+        return None
 
 
 #: Marches remembered (the oldest forgotten first): a new payload or set of limits of arms seen
@@ -133,24 +165,27 @@ MAX_MARCHES = 64
 _MARCHES, _MARCHES_LOCK = {}, threading.Lock()
 
 
-def _remembered_march(key, march):
-    """The :class:`_March` remembered for ``key``, else ``march()``'s, remembered (thread-safe;
-    threads asking at once may each march). None as a key is never remembered."""
+def _remembered_march(key, march, path):
+    """The :class:`_March` remembered for ``key`` if ``path`` gives the values it gave at every s
+    the march evaluated it (so that marching again would see what the march saw: it is
+    deterministic), else ``march()``'s, remembered (thread-safe; threads asking at once may each
+    march). None as a key is never remembered."""
     if key is None:
         return march()
     with _MARCHES_LOCK:
         known = _MARCHES.get(key)
-    if known is not None:
-        return known
-    known = march()
-    for array in (known.basis, *(known.samples or ())):
+    if known is not None and _seen_digest(path, known[0].seen) == known[1]:
+        return known[0]
+    march = march()
+    for array in (march.basis, march.seen, *(march.samples or ())):
         if array is not None:
             array.setflags(write=False)
+    seen = _seen_digest(path, march.seen)
     with _MARCHES_LOCK:
         if key not in _MARCHES and len(_MARCHES) >= MAX_MARCHES:
             del _MARCHES[next(iter(_MARCHES))]
-        _MARCHES[key] = known
-    return known
+        _MARCHES[key] = (march, seen)
+    return march
 
 
 def clear_marches():
@@ -370,15 +405,24 @@ class ContinuationJointPath:
         self._kinematics = _ArmKinematics(plant, instance, end_effector_frame, X_EO, self.name,
                                           _check_kinematics(kinematics, plant.num_positions(instance), self.name))
         nominal = self._check_nominal(nominal_positions)
-        march = _remembered_march(self._march_key(nominal), lambda: self._marched(nominal))
-        self._rank, self._redundant, self._basis, self._samples, problem = march
+        march = _remembered_march(self._march_key(nominal), lambda: self._marched(nominal), self._path)
+        self._rank, self._redundant, self._basis, self._samples, problem, _ = march
         if self._redundant and not self._kinematics.has_jacobian_rate:
             self._kinematics.enable_jacobian_rate()
         if problem is not None:
             raise UnreachableError(problem)
 
     def _marched(self, nominal):
-        """The :class:`_March` from the start IK over the samples (the problem found, if any)."""
+        """The :class:`_March` from the start IK over the samples (the problem found, if any),
+        with every s at which it evaluated the path."""
+        path, self._path = self._path, _Recorded(self._path)
+        try:
+            march = self._marched_along(nominal)
+        finally:
+            recorded, self._path = self._path, path
+        return march._replace(seen=np.unique(np.concatenate(recorded.s)) if recorded.s else np.zeros(0))
+
+    def _marched_along(self, nominal):
         self._rank = self._generic_rank(nominal)
         self._redundant = self.num_positions > self._rank
         if self._redundant:
@@ -390,32 +434,32 @@ class ContinuationJointPath:
         try:
             self._samples, lost = self._march(self._start(nominal))
         except UnreachableError as error:  # the start, or a motion outside J's range on the way
-            return _March(self._rank, self._redundant, self._basis, None, str(error))
+            return _March(self._rank, self._redundant, self._basis, None, str(error), None)
         problems = [self._lost_problem(lost), self._singularity_problem(), self._limit_problem()]
         found = [problem for problem in problems if problem is not None]
-        return _March(self._rank, self._redundant, self._basis, self._samples, min(found)[1] if found else None)
+        return _March(self._rank, self._redundant, self._basis, self._samples, min(found)[1] if found else None,
+                      None)
 
     def _march_key(self, nominal):
-        """What the march depends on, hashable (None if the arm's structure has no key): the
-        arm's structure, base pose, limits and place in the plant, X_EO, the nominal, the
-        samples, the name (in messages), whether generated kinematics answer, and the path's
-        poses and derivatives at the samples and halfway between (a digest)."""
+        """A first key of the march, hashable (None if the path cannot be evaluated: the march
+        names where): the arm's kinematics as the march sees them (the pose and Jacobian of the
+        held point at its default, its nominal and 8 seeded random configurations, its limits,
+        its place and the plant's default positions), X_EO, the nominal, the samples, the name
+        (in messages), whether generated kinematics answer, and the path's poses and derivatives
+        at the samples and halfway between (a digest). :func:`_remembered_march` then checks the
+        path at every s the march looked at."""
         kin = self._kinematics
         try:
-            structure = arm_structure_key(kin.plant, kin.instance, kin.frame)
-            base = world_weld_frame(kin.plant, kin.instance).CalcPoseInWorld(kin.context)
+            points = self._path.evaluate_many(np.linspace(0.0, 1.0, 2 * self._num_samples - 1))
         except CmmsError:
             return None
-        try:
-            points = self._path.evaluate_many(np.linspace(0.0, 1.0, 2 * self._num_samples - 1))
-        except CmmsError:  # (a bad path: the march names where)
-            return None
-        digest = hashlib.blake2b(digest_size=32)
-        for array in (*points, base.GetAsMatrix34(), kin.X_EO.GetAsMatrix34(), kin.lower, kin.upper,
-                      kin.plant.GetPositions(kin.context), kin.positions):
-            digest.update(np.ascontiguousarray(array).tobytes())
-        return (structure, digest.digest(), None if nominal is None else nominal.tobytes(), self._num_samples,
-                self.name, kin.generated)
+        probes = [kin.default[None], kin.random_configurations(8, np.random.default_rng(2))]
+        if nominal is not None:
+            probes.append(nominal[None])
+        kinematics = kin.pose_and_jacobian(np.concatenate(probes))
+        digest = _digest(*points, *kinematics, kin.X_EO.GetAsMatrix34(), kin.lower, kin.upper,
+                         kin.plant.GetPositions(kin.context), kin.positions)
+        return (digest, None if nominal is None else nominal.tobytes(), self._num_samples, self.name, kin.generated)
 
     @property
     def num_positions(self):
@@ -511,7 +555,7 @@ class ContinuationJointPath:
     def _inverse_kinematics(self, target, nominal):
         kin = self._kinematics
         plant, world = kin.plant, kin.plant.world_frame()
-        ik = InverseKinematics(plant, with_joint_limits=True)
+        ik = InverseKinematics(plant, with_joint_limits=False)  # (the arm's own below: not the other arms')
         p_WO, R_WO = target.p[0], RotationMatrix(target.R[0])
         ik.AddPositionConstraint(kin.frame, kin.p_EO, world, p_WO - IK_TOLERANCE, p_WO + IK_TOLERANCE)
         ik.AddOrientationConstraint(world, R_WO, kin.frame, kin.X_EO.rotation(), IK_TOLERANCE)
@@ -520,6 +564,7 @@ class ContinuationJointPath:
         others = np.delete(np.arange(len(guess)), kin.positions)
         ik.prog().AddBoundingBoxConstraint(guess[others], guess[others], q_all[others])
         mine = q_all[kin.positions]
+        ik.prog().AddBoundingBoxConstraint(kin.lower, kin.upper, mine)
         if nominal is not None:
             ik.prog().AddQuadraticErrorCost(np.eye(kin.n), nominal, mine)
         starts = np.concatenate([[_inside(kin.default if nominal is None else nominal, kin.lower, kin.upper)],

@@ -69,8 +69,9 @@ def plane_pose(xy, theta=0.0):
     return RigidTransform(RotationMatrix.MakeYRotation(-theta), [xy[0], 0.0, xy[1]])
 
 
-def planar_plant(limits=None):
-    """Two planar 3R arms (the second is tested, its base at PLANAR_BASE) and a free box."""
+def planar_plant(limits=None, other_limits=None):
+    """Two planar 3R arms (the second is tested, its base at PLANAR_BASE; ``limits`` and
+    ``other_limits``: {joint: (lower, upper)} of it and of the first) and a free box."""
     plant = MultibodyPlant(0.0)
     parser = Parser(plant)
     parser.SetAutoRenaming(True)
@@ -80,8 +81,9 @@ def planar_plant(limits=None):
         (instance,) = parser.AddModels(url=ARM_URL)
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", instance), plane_pose(base))
         instances.append(instance)
-    for name, (lower, upper) in (limits or {}).items():
-        plant.GetJointByName(name, instances[1]).set_position_limits([lower], [upper])
+    for instance, given in ((instances[1], limits), (instances[0], other_limits)):
+        for name, (lower, upper) in (given or {}).items():
+            plant.GetJointByName(name, instance).set_position_limits([lower], [upper])
     box = SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1)
     plant.AddRigidBody("box", plant.AddModelInstance("box"), box)
     plant.Finalize()
@@ -443,3 +445,60 @@ def test_a_march_that_fails_is_remembered_with_its_reason(monkeypatch):
     with pytest.raises(UnreachableError) as again:
         planar_joint_path(np.array([0.0, 1.0, -1.0]), path)
     assert str(again.value) == str(first.value)
+
+
+class NearMiss(WristArc):
+    """A WristArc whose wrist circle stays 1e-9 m inside the reach: no singularity, but the march
+    searches the near miss between its samples."""
+
+    def __init__(self, s_touch):
+        super().__init__(s_touch)
+        self.centre = PLANAR_BASE + (2.0 * LINK - self.rho - 1e-9) * np.array([np.cos(self.direction),
+                                                                               np.sin(self.direction)])
+
+
+class Bumped(ObjectPath):
+    """``path`` moved by a smooth 2 cm bump towards its wrist circle's outside inside each
+    interval between the first key's 401 points (zero at them)."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def evaluate_many(self, s):
+        t = 400.0 * np.asarray(s, dtype=float)
+        t -= np.floor(t)
+        inside = (t > 0.1) & (t < 0.9)
+        g, dg = np.where(inside, (t - 0.1) * (0.9 - t), 0.0), np.where(inside, 1.0 - 2.0 * t, 0.0)
+        scale = 0.02 / 0.4 ** 6
+        bump = [scale * g ** 3, scale * 3 * g ** 2 * dg * 400.0,
+                scale * (6 * g * dg ** 2 - 6 * g ** 2) * 400.0 ** 2]
+        u = np.array([np.cos(self.path.direction), np.sin(self.path.direction)])
+        point = self.path.evaluate_many(s)
+        return PathPoint(*(part + b[:, None] * u for part, b in zip(point[:3], bump)), *point[3:])
+
+
+def test_a_path_equal_at_the_samples_but_not_where_the_march_looked_is_marched_again():
+    near = NearMiss(0.4321234)
+    bumped = Bumped(near)
+    grid = np.linspace(0.0, 1.0, 401)
+    assert all(np.array_equal(a, b) for a, b in zip(PlanarPosePath(near).evaluate_many(grid),
+                                                    PlanarPosePath(bumped).evaluate_many(grid)))
+    nominal = np.array([0.0, 1.0, -1.0])
+    clear_marches()
+    with pytest.raises(UnreachableError, match="passes a singularity") as fresh:
+        planar_joint_path(nominal, PlanarPosePath(bumped))
+    clear_marches()
+    planar_joint_path(nominal, PlanarPosePath(near))
+    with pytest.raises(UnreachableError, match="passes a singularity") as after:
+        planar_joint_path(nominal, PlanarPosePath(bumped))
+    assert str(after.value) == str(fresh.value)
+    planar_joint_path(nominal, PlanarPosePath(near))  # and back
+
+
+def test_the_start_ik_ignores_the_other_arms_limits():
+    clear_marches()
+    plant, instance, tip = planar_plant(other_limits={"joint1": (0.5, 1.0)})  # its default 0 outside them
+    joint_path = ContinuationJointPath(plant, instance, tip, RigidTransform(), PLANAR_PATH,
+                                       np.array([0.5, 1.5, -2.0]), "arm 2")
+    np.testing.assert_allclose(joint_path.sample_positions, closed_form(joint_path.sample_parameters, 1.0),
+                               atol=1e-9)
