@@ -96,7 +96,14 @@ def test_dask_cluster_rows_equal_plan_calls_and_serial(serial, dask_client):
     assert_rows_equal_plans(clustered)
     pd.testing.assert_frame_equal(without_timing(clustered), without_timing(serial))
     again = sweep("5.1", GRID, num_gridpoints=N, executor=dask_client, progress=False)
-    assert (again["prepare_time"] == 0.0).all()  # each worker prepared each point once
+    pd.testing.assert_frame_equal(without_timing(again), without_timing(serial))
+
+
+def test_a_repeated_sweep_reuses_each_thread_s_prepared_problems(serial):
+    # (in one thread: on a cluster a point's next batch may run on a worker that has not met it)
+    sweep("5.1", GRID, num_gridpoints=N, executor="serial", progress=False)
+    again = sweep("5.1", GRID, num_gridpoints=N, executor="serial", progress=False)
+    assert (again["prepare_time"] == 0.0).all()
     pd.testing.assert_frame_equal(without_timing(again), without_timing(serial))
 
 
