@@ -219,20 +219,22 @@ def _subsets(rows, rank):
 
 @njit(cache=True)
 def _minors(G, members, drops, starts):
-    """Every minor of G's first k columns and k of its rows, k = 0 .. r, for each point, by
-    Laplace expansion along column k - 1 (about C(rows, k) k products a size): (m, T), in the
-    order of the tables of :func:`_subsets`."""
-    m, rank = G.shape[0], G.shape[2]
-    minors = np.empty((m, members.shape[0]))
-    for point in range(m):
-        minors[point, 0] = 1.0
-        for k in range(1, rank + 1):
-            for t in range(starts[k], starts[k + 1]):
-                total = 0.0
-                for p in range(k):
-                    sign = 1.0 if (p + k - 1) % 2 == 0 else -1.0
-                    total += sign * G[point, members[t, p], k - 1] * minors[point, drops[t, p]]
-                minors[point, t] = total
+    """Every minor of G's first k columns and k of its rows, k = 0 .. r, for each of m points, by
+    Laplace expansion along column k - 1 (about C(rows, k) k products a size), G given as
+    (rows, r, m): (T, m), in the order of the tables of :func:`_subsets` (the points innermost,
+    where the loops vectorize)."""
+    rank, m = G.shape[1], G.shape[2]
+    minors = np.empty((members.shape[0], m))
+    minors[0] = 1.0
+    for k in range(1, rank + 1):
+        for t in range(starts[k], starts[k + 1]):
+            total = minors[t]
+            total[:] = 0.0
+            for p in range(k):
+                sign = 1.0 if (p + k - 1) % 2 == 0 else -1.0
+                column, lower = G[members[t, p], k - 1], minors[drops[t, p]]
+                for point in range(m):
+                    total[point] += sign * column[point] * lower[point]
     return minors
 
 
@@ -247,42 +249,51 @@ def circuits(rows):
     m, count, rank = rows.G.shape
     support, index, members, drops, starts = _subsets(count, rank)
     scale = _unit_rows(rows)
-    minors = _minors(np.ascontiguousarray(rows.G * scale[:, :, None]), members, drops, starts)[:, starts[rank]:]
-    complete = np.abs(minors).max(axis=1) > MINOR_TOLERANCE  # (rows == r: the one minor, det G)
-    sums = _circuit_terms(minors, index, support, scale, *(np.ascontiguousarray(values) for values in (
-        rows.offset, rows.u_coef, rows.x_coef)), rows.lower, rows.upper, rows.torque)
-    return Circuits(support, complete, *sums, minors, index, scale)
+    by_row = lambda values: np.ascontiguousarray(np.moveaxis(values, 0, -1))  # (the points last)
+    minors = _minors(by_row(rows.G * scale[:, :, None]), members, drops, starts)[starts[rank]:]  # (T_r, m)
+    complete = np.abs(minors).max(axis=0) > MINOR_TOLERANCE  # (rows == r: the one minor, det G)
+    sums = _circuit_terms(minors, index, support, *(by_row(values) for values in (
+        scale, rows.offset, rows.u_coef, rows.x_coef)), rows.lower, rows.upper, rows.torque)
+    return Circuits(support, complete, *sums, minors.T, index, scale)
 
 
 @njit(cache=True)
 def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque):
     """The six sums of :class:`Circuits` (6, m, C), each circuit's lambda taken from the minors
-    as :meth:`Circuits.weights` takes it (and not kept: the planner needs the sums alone)."""
-    m, C, size = minors.shape[0], index.shape[0], index.shape[1]
-    sums = np.zeros((6, m, C))
-    values = np.empty(size)
-    for point in range(m):
-        for c in range(C):
-            largest = 0.0
-            for k in range(size):
-                values[k] = (1.0 if k % 2 == 0 else -1.0) * minors[point, index[c, k]]
-                largest = max(largest, abs(values[k]))
-            if largest <= MINOR_TOLERANCE:
-                continue
-            at_offset = at_u = at_x = per_ratio = low = high = 0.0  # (in registers, written once)
-            for k in range(size):
-                row = support[c, k]
-                w = values[k] / largest * scale[point, row]
-                at_offset += w * offset[point, row]
-                at_u += w * u_coef[point, row]
-                at_x += w * x_coef[point, row]
-                if torque[row] >= 0:
-                    per_ratio += abs(w) * upper[row]
+    (T_r, m) as :meth:`Circuits.weights` takes it (and not kept: the planner needs the sums
+    alone); the rows' scale, offset, u_coef and x_coef given as (rows, m). A circuit's sums are
+    made for all points at once, the points innermost, where the loops vectorize (each point's
+    sums in the same order as point by point)."""
+    m, C, size = minors.shape[1], index.shape[0], index.shape[1]
+    sums = np.empty((6, m, C))
+    values, largest, circuit = np.empty((size, m)), np.empty(m), np.empty((6, m))
+    for c in range(C):
+        largest[:] = 0.0
+        for k in range(size):
+            sign, minor = (1.0 if k % 2 == 0 else -1.0), minors[index[c, k]]
+            for point in range(m):
+                value = sign * minor[point]
+                values[k, point] = value
+                largest[point] = max(largest[point], abs(value))
+        circuit[:] = 0.0
+        for k in range(size):
+            row = support[c, k]
+            joint, low, high = torque[row] >= 0, lower[row], upper[row]
+            for point in range(m):
+                if largest[point] <= MINOR_TOLERANCE:
+                    continue  # (rank < r: no circuit, its sums 0)
+                w = values[k, point] / largest[point] * scale[row, point]
+                circuit[0, point] += w * offset[row, point]
+                circuit[1, point] += w * u_coef[row, point]
+                circuit[2, point] += w * x_coef[row, point]
+                if joint:
+                    circuit[3, point] += abs(w) * high
                 elif w != 0.0:
-                    low += min(w * lower[row], w * upper[row])
-                    high += max(w * lower[row], w * upper[row])
-            sums[0, point, c], sums[1, point, c], sums[2, point, c] = at_offset, at_u, at_x
-            sums[3, point, c], sums[4, point, c], sums[5, point, c] = per_ratio, low, high
+                    circuit[4, point] += min(w * low, w * high)
+                    circuit[5, point] += max(w * low, w * high)
+        for sum_ in range(6):
+            for point in range(m):
+                sums[sum_, point, c] = circuit[sum_, point]
     return sums
 
 
