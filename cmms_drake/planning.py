@@ -365,13 +365,14 @@ def _dense_excess(result, stages, names):
 
 
 def _peaks(ratios):
-    """The ratios (stages, F, kinds) at F uniform samples of each stage, each local maximum
-    raised to the vertex of the parabola through it and its two neighbours: where a peak falls
-    between samples, the samples alone would miss its top by O(h^2)."""
+    """The ratios (stages, F, kinds) at F uniform samples of each stage, each sample raised to
+    the vertex of the parabola through it and its two neighbours where that vertex lies between
+    the neighbours (a peak between samples, or next to a stage's end, which the samples alone
+    would miss by O(h^2))."""
     left, middle, right = ratios[:, :-2], ratios[:, 1:-1], ratios[:, 2:]
     with np.errstate(invalid="ignore"):
         curvature = 2.0 * middle - left - right
-        summit = np.isfinite(curvature) & (curvature > 0.0) & (middle >= left) & (middle >= right)
+        summit = np.isfinite(curvature) & (curvature > 0.0) & (np.abs(right - left) <= 2.0 * curvature)
         rise = (right - left) ** 2 / (8.0 * np.where(summit, curvature, 1.0))
     peaks = ratios.copy()
     peaks[:, 1:-1] = np.where(summit, middle + rise, middle)

@@ -77,3 +77,15 @@ def test_dense_checks_find_the_peak_between_their_samples():
     np.testing.assert_array_equal(peaks[0, :, 1], 0.0)  # flat: no peak
     assert np.all(np.isinf(peaks[0, :, 2]))  # no wrenches at all stays so
     assert np.all(peaks >= kinds)
+
+
+def test_a_peak_next_to_the_last_sample_is_found():
+    """Three samples of a ratio peaking between the middle one and the last: the last is the
+    highest, the parabola's top lies inside, and it is found (exactly, for a parabola)."""
+    t = np.linspace(0.0, 1.0, 3)
+    ratio = 1.0 - (t - 0.8) ** 2
+    peaks = _peaks(np.stack([ratio, ratio, ratio], axis=1)[None])
+    assert ratio.max() < 1.0 - 1e-3
+    np.testing.assert_allclose(peaks[0, :, 0].max(), 1.0, rtol=1e-12)
+    rising = 1.0 - (t - 1.5) ** 2  # its top beyond the stage's end: the end sample is the top
+    np.testing.assert_array_equal(_peaks(np.stack([rising] * 3, axis=1)[None])[0, :, 0], rising)
