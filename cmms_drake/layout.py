@@ -27,7 +27,7 @@ from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, WeldJoint
 
 from cmms_drake.errors import CmmsError
 from cmms_drake.kinematics import ArmGeometry
-from cmms_drake.model import (ModelLimits, build_plant, effort_override, model_limits, models_directory,
+from cmms_drake.model import (ModelLimits, arm_instance_name, arm_package_paths, build_plant, effort_override, model_limits,
                               system_joint_limits)
 from cmms_drake.robots import arm_joints, model_version
 from cmms_drake.system import as_system
@@ -160,11 +160,9 @@ def layout_key(system):
     for k, arm in enumerate(system.arms):
         if callable(arm.model):
             return None
-        packages = {"cmms_drake": models_directory(), **dict(arm.package_paths)}
-        name = arm.label(k).replace(" ", "")  # (as add_cmms_model names it in errors)
-        arms.append((model_version(arm.model, name, packages), arm.label(k), arm.end_effector_frame,
-                     arm.base_frame, tuple(arm.base_pose.GetAsMatrix34().ravel()), arm.package_paths,
-                     isinstance(arm.effort_limits, str)))
+        arms.append((model_version(arm.model, arm_instance_name(arm, k), arm_package_paths(arm)), arm.label(k),
+                     arm.end_effector_frame, arm.base_frame, tuple(arm.base_pose.GetAsMatrix34().ravel()),
+                     arm.package_paths, isinstance(arm.effort_limits, str)))
     return tuple(arms), system.object.name
 
 

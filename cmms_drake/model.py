@@ -48,6 +48,18 @@ def models_directory():
         return str(source)
 
 
+def arm_instance_name(arm, k):
+    """The model instance name of arm ``k`` (an :class:`~cmms_drake.system.Arm`) in the plant,
+    and its name in the parser's errors: its label without spaces ("arm1")."""
+    return arm.label(k).replace(" ", "")
+
+
+def arm_package_paths(arm):
+    """{package name: directory} that an :class:`~cmms_drake.system.Arm`'s model is parsed with:
+    the shipped models' (``cmms_drake``) and the arm's own ``package_paths``."""
+    return {"cmms_drake": models_directory(), **dict(arm.package_paths)}
+
+
 def add_package_path(parser):
     """Let ``parser`` resolve ``package://cmms_drake/...`` to the shipped models."""
     if not parser.package_map().Contains("cmms_drake"):
@@ -123,8 +135,8 @@ def add_cmms_model(plant, system, weld_object_to=None):
     system = as_system(system)
     arms, tips = [], []
     for k, arm in enumerate(system.arms):
-        instance = load_arm(plant, arm.model, arm.label(k).replace(" ", ""), arm.base_pose,
-                            package_paths={"cmms_drake": models_directory(), **dict(arm.package_paths)},
+        instance = load_arm(plant, arm.model, arm_instance_name(arm, k), arm.base_pose,
+                            package_paths=arm_package_paths(arm),
                             base_frame=arm.base_frame, trial=False)
         if not plant.HasFrameNamed(arm.end_effector_frame, instance):
             raise CmmsError(f"{arm.label(k)} has no frame named {arm.end_effector_frame!r} "

@@ -209,10 +209,8 @@ def _parser(plant, name, package_paths):
     """A Parser into ``plant`` whose models are named ``name::<model>``, knowing ``package_paths``."""
     parser = Parser(plant, model_name_prefix=name)
     packages = parser.package_map()
-    for package, directory in (package_paths or {}).items():
-        directory = os.fspath(directory)
-        if not os.path.isdir(directory):
-            raise CmmsError(f"arm {name!r}: package {package!r}'s directory {directory!r} does not exist")
+    for package, directory in _package_key(package_paths):
+        _check_package_directory(name, package, directory)
         if not packages.Contains(package):
             packages.Add(package, directory)
         elif os.path.realpath(packages.GetPath(package)) != os.path.realpath(directory):
@@ -221,17 +219,44 @@ def _parser(plant, name, package_paths):
     return parser
 
 
+def _package_key(package_paths):
+    """``package_paths`` ({package name: directory}, or None) as sorted (name, directory) pairs."""
+    return tuple(sorted((str(package), os.fspath(directory)) for package, directory in (package_paths or {}).items()))
+
+
+def _check_package_directory(name, package, directory):
+    if not os.path.isdir(directory):
+        raise CmmsError(f"arm {name!r}: package {package!r}'s directory {directory!r} does not exist")
+
+
+def _file_version(path, name):
+    """A model file's (path, modification time in ns, size): a file rewritten is a new version."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        raise _no_file(name, path) from None
+    return path, stat.st_mtime_ns, stat.st_size
+
+
 def _model_path(packages, model, name):
     """The file of ``model`` (a path or a package:// URL), which must exist."""
-    if not isinstance(model, str) or not model:
-        raise CmmsError(f"arm {name!r}: the model must be a file path or package:// URL, got {plain(model)}")
+    _check_model(model, name)
     try:
         path = packages.ResolveUrl(model) if "://" in model else os.path.abspath(model)
     except RuntimeError as error:
         raise CmmsError(f"arm {name!r}: cannot resolve its model {model!r}: {error}") from None
     if not os.path.isfile(path):
-        raise CmmsError(f"arm {name!r}: its model file {path!r} does not exist")
+        raise _no_file(name, path)
     return path
+
+
+def _check_model(model, name):
+    if not isinstance(model, str) or not model:
+        raise CmmsError(f"arm {name!r}: the model must be a file path or package:// URL, got {plain(model)}")
+
+
+def _no_file(name, path):
+    return CmmsError(f"arm {name!r}: its model file {path!r} does not exist")
 
 
 def _attach(parser, path, text, name, base_pose, base_frame):
@@ -313,21 +338,15 @@ def model_version(model, name, package_paths=None):
     (a file rewritten within the process is a new version).
 
     Raises:
-        CmmsError: as :func:`load_arm` for a missing model file or package.
+        CmmsError: as :func:`load_arm` for a missing model file or package, or a model that is
+            not a path or URL.
     """
-    paths = tuple(sorted((str(package), os.fspath(directory)) for package, directory in (package_paths or {}).items()))
-    for package, directory in paths:  # (as _parser checks them)
-        if not os.path.isdir(directory):
-            raise CmmsError(f"arm {name!r}: package {package!r}'s directory {directory!r} does not exist")
-    if "://" in model:
-        path = _resolved_url(model, name, paths)
-    else:
-        path = os.path.abspath(model)  # (relative to the working directory of now)
-    try:
-        stat = os.stat(path)
-    except OSError:
-        raise CmmsError(f"arm {name!r}: its model file {path!r} does not exist") from None
-    return path, stat.st_mtime_ns, stat.st_size
+    _check_model(model, name)
+    paths = _package_key(package_paths)
+    for package, directory in paths:
+        _check_package_directory(name, package, directory)
+    path = _resolved_url(model, name, paths) if "://" in model else os.path.abspath(model)  # (abspath: of now)
+    return _file_version(path, name)
 
 
 @functools.lru_cache(maxsize=256)
@@ -346,9 +365,7 @@ def _remembered_model_text(path, packages, name, geometry, package_paths):
     modification time), ``geometry`` and ``package_paths``, its notes logged at every load: a
     sweep over many scenarios reads its arms' files once (a mesh file changed within the
     process is not seen)."""
-    stat = os.stat(path)
-    paths = tuple(sorted((str(package), str(directory)) for package, directory in (package_paths or {}).items()))
-    key = (path, stat.st_mtime_ns, stat.st_size, bool(geometry), paths)
+    key = (*_file_version(path, name), bool(geometry), _package_key(package_paths))
     with _TEXTS_LOCK:
         if key not in _TEXTS:
             _TEXTS[key] = _model_text(path, packages, name, geometry)

@@ -35,7 +35,7 @@ from pydrake.symbolic import Expression, ExpressionKind, MakeVectorVariable
 
 from cmms_drake.errors import CmmsError, check_count
 from cmms_drake.layout import PlantLayout, arm_structure_key, plant_layout
-from cmms_drake.model import models_directory
+from cmms_drake.model import CmmsModel, arm_package_paths
 from cmms_drake.robots import load_arm
 from cmms_drake.system import as_system
 
@@ -198,7 +198,7 @@ def _parsed(arm, key, tip_name):
     instance), checked to have the structure ``key``."""
     plant = MultibodyPlant(0.0)
     instance = load_arm(plant, arm.model, "arm", RigidTransform(),
-                        package_paths={"cmms_drake": models_directory(), **dict(arm.package_paths)},
+                        package_paths=arm_package_paths(arm),
                         base_frame=arm.base_frame)
     plant.Finalize()
     if arm_structure_key(plant, instance, plant.GetFrameByName(tip_name, instance)) != key:
@@ -410,6 +410,8 @@ class SymbolicCoefficients:
         self.system = as_system(system)
         K = self.system.num_arms
         #: The :class:`~cmms_drake.layout.PlantLayout` the terms are placed by.
+        if model is not None and not isinstance(model, (CmmsModel, PlantLayout)):
+            raise CmmsError(f"model must be a cmms_drake.CmmsModel or PlantLayout, got {type(model).__name__}")
         self.layout = (plant_layout(self.system)[0] if model is None else
                        model if isinstance(model, PlantLayout) else PlantLayout.of(model, self.system))
         if self.layout.welded_to is not None:

@@ -183,3 +183,19 @@ def test_a_missing_package_directory_is_refused_with_a_remembered_layout(tmp_pat
     packages.rmdir()
     with pytest.raises(CmmsError, match="package 'meshes''s directory .* does not exist"):
         CmmsProblem(with_package)
+
+
+def test_model_version_and_symbolic_coefficients_refuse_bad_input(tmp_path):
+    from cmms_drake.robots import model_version
+    from cmms_drake.symbolic_dynamics import SymbolicCoefficients
+    for model in (None, "", 3):
+        with pytest.raises(CmmsError, match="the model must be a file path or package:// URL"):
+            model_version(model, "arm 1")
+    with pytest.raises(CmmsError, match="its model file .* does not exist"):
+        model_version(str(tmp_path / "missing.sdf"), "arm 1")
+    with pytest.raises(CmmsError, match="package 'p''s directory .* does not exist"):
+        model_version(ARM_URL, "arm 1", {"p": str(tmp_path / "none")})
+    path = spatial_arm_file(tmp_path)
+    assert model_version(path, "arm 1")[0] == path and model_version(path, "arm 1") == model_version(path, "arm 2")
+    with pytest.raises(CmmsError, match="model must be a cmms_drake.CmmsModel or PlantLayout, got str"):
+        SymbolicCoefficients(paper_scenario("5.1"), "plant")
