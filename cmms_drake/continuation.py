@@ -405,25 +405,27 @@ class ContinuationJointPath:
         self._kinematics = _ArmKinematics(plant, instance, end_effector_frame, X_EO, self.name,
                                           _check_kinematics(kinematics, plant.num_positions(instance), self.name))
         nominal = self._check_nominal(nominal_positions)
-        march = _remembered_march(self._march_key(nominal), lambda: self._marched(nominal), self._path)
+        probed = self._kinematics.pose_and_jacobian(self._probes(nominal))
+        march = _remembered_march(self._march_key(nominal, probed), lambda: self._marched(nominal, probed[2]),
+                                  self._path)
         self._rank, self._redundant, self._basis, self._samples, problem, _ = march
         if self._redundant and not self._kinematics.has_jacobian_rate:
             self._kinematics.enable_jacobian_rate()
         if problem is not None:
             raise UnreachableError(problem)
 
-    def _marched(self, nominal):
+    def _marched(self, nominal, J):
         """The :class:`_March` from the start IK over the samples (the problem found, if any),
-        with every s at which it evaluated the path."""
+        with every s at which it evaluated the path; J: the task Jacobians at :meth:`_probes`."""
         path, self._path = self._path, _Recorded(self._path)
         try:
-            march = self._marched_along(nominal)
+            march = self._marched_along(nominal, J)
         finally:
             recorded, self._path = self._path, path
         return march._replace(seen=np.unique(np.concatenate(recorded.s)) if recorded.s else np.zeros(0))
 
-    def _marched_along(self, nominal):
-        self._rank = self._generic_rank(nominal)
+    def _marched_along(self, nominal, J):
+        self._rank = self._generic_rank(J)
         self._redundant = self.num_positions > self._rank
         if self._redundant:
             if nominal is None:
@@ -440,24 +442,20 @@ class ContinuationJointPath:
         return _March(self._rank, self._redundant, self._basis, self._samples, min(found)[1] if found else None,
                       None)
 
-    def _march_key(self, nominal):
+    def _march_key(self, nominal, probed):
         """A first key of the march, hashable (None if the path cannot be evaluated: the march
-        names where): the arm's kinematics as the march sees them (the pose and Jacobian of the
-        held point at its default, its nominal and 8 seeded random configurations, its limits,
-        its place and the plant's default positions), X_EO, the nominal, the samples, the name
-        (in messages), whether generated kinematics answer, and the path's poses and derivatives
-        at the samples and halfway between (a digest). :func:`_remembered_march` then checks the
-        path at every s the march looked at."""
+        names where): the arm's kinematics as the march sees them (``probed``: the pose and
+        Jacobian of the held point at :meth:`_probes`; its limits, its place and the plant's
+        default positions), X_EO, the nominal, the samples, the name (in messages), whether
+        generated kinematics answer, and the path's poses and derivatives at the samples and
+        halfway between (a digest). :func:`_remembered_march` then checks the path at every s
+        the march looked at."""
         kin = self._kinematics
         try:
             points = self._path.evaluate_many(np.linspace(0.0, 1.0, 2 * self._num_samples - 1))
         except CmmsError:
             return None
-        probes = [kin.default[None], kin.random_configurations(8, np.random.default_rng(2))]
-        if nominal is not None:
-            probes.append(nominal[None])
-        kinematics = kin.pose_and_jacobian(np.concatenate(probes))
-        digest = _digest(*points, *kinematics, kin.X_EO.GetAsMatrix34(), kin.lower, kin.upper,
+        digest = _digest(*points, *probed, kin.X_EO.GetAsMatrix34(), kin.lower, kin.upper,
                          kin.plant.GetPositions(kin.context), kin.positions)
         return (digest, None if nominal is None else nominal.tobytes(), self._num_samples, self.name, kin.generated)
 
@@ -528,13 +526,16 @@ class ContinuationJointPath:
                             f"got {plain(nominal)}")
         return array.astype(float)
 
-    def _generic_rank(self, nominal):
-        """J's largest rank over the default, the nominal and random configurations."""
-        rng = np.random.default_rng(0)
-        guesses = [self._kinematics.default[None], self._kinematics.random_configurations(8, rng)]
-        if nominal is not None:
-            guesses.append(nominal[None])
-        S = np.linalg.svd(self._kinematics.pose_and_jacobian(np.concatenate(guesses))[2], compute_uv=False)
+    def _probes(self, nominal):
+        """The configurations (k, n) the task's generic rank is taken over: the default, 8 seeded
+        random ones within the limits and the nominal (if given)."""
+        kin = self._kinematics
+        probes = [kin.default[None], kin.random_configurations(8, np.random.default_rng(0))]
+        return np.concatenate(probes + ([] if nominal is None else [nominal[None]]))
+
+    def _generic_rank(self, J):
+        """J's largest rank over the task Jacobians J (k, 6, n) at :meth:`_probes`."""
+        S = np.linalg.svd(J, compute_uv=False)
         rank = int(np.max(np.sum(S > RANK_TOLERANCE * S[:, :1], axis=1)))
         if rank == 0:
             raise CmmsError(f"{self.name}: the end-effector frame does not move with the arm's joints")
