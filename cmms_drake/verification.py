@@ -53,9 +53,7 @@ def check_plan(plan, resolution=10):
     limits = plan.problem.torque_limits
     forces = MultibodyForces(plant)
     torques, errors, scale = [], [], 0.0
-    arm_v = np.concatenate([dynamics.model.arm_velocity_indices(i) for i in range(plan.system.num_arms)])
-    start = dynamics.model.bar.floating_velocities_start_in_v()
-    bar_v = np.arange(start, start + 6)
+    arm_v, bar_v = dynamics.layout.velocity_indices(), dynamics.layout.object_velocities()  # (the plant's: built_plant)
     with dynamics.lock:
         coefficients = dynamics.evaluate_many(s)
         wrenches = [plan.wrenches.value(t).reshape(-1, 6) for t in times]
