@@ -79,8 +79,14 @@ class PlantLayout(NamedTuple):
 
     @classmethod
     def of(cls, model, system):
-        """The layout of ``system``'s finalized :class:`~cmms_drake.model.CmmsModel` ``model``."""
+        """The layout of ``system``'s finalized :class:`~cmms_drake.model.CmmsModel` ``model``.
+
+        Raises:
+            CmmsError: the model is not one of ``system`` (another number of arms).
+        """
         system = as_system(system)
+        if len(model.arms) != system.num_arms:
+            raise CmmsError(f"the model has {len(model.arms)} arms, {system.name!r} {system.num_arms}")
         plant = model.plant
         context = plant.CreateDefaultContext()
         arms = []

@@ -21,7 +21,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame
 
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, check_count
 from cmms_drake.kinematics import ArmGeometry
 from cmms_drake.plane import (PAPER_AXES_IN_WORLD, PLANE_NORMAL, plane_to_world,  # noqa: F401 (re-exported)
                               plane_vector_to_world)
@@ -239,7 +239,14 @@ class ModelLimits(NamedTuple):
 
 def model_limits(model, arm, overridden=False):
     """The :class:`ModelLimits` of arm ``arm`` of a finalized ``model`` (a :class:`CmmsModel`);
-    ``overridden``: its system sets the effort limits (then not read: the plant holds those)."""
+    ``overridden``: its system sets the effort limits (then not read: the plant holds those).
+
+    Raises:
+        CmmsError: ``arm`` is not the index of one of the model's arms.
+    """
+    arm = check_count(arm, 0, f"arm must be an arm index in [0, {len(model.arms)})")
+    if arm >= len(model.arms):
+        raise CmmsError(f"arm must be an arm index in [0, {len(model.arms)}), got {arm}")
     joints, by_joint = model.arm_joints(arm), actuators_by_joint(model.plant)
     return ModelLimits(tuple(joint.name() for joint in joints),
                        None if overridden else
@@ -264,8 +271,10 @@ def joint_limits(model, system):
 def system_joint_limits(system, arm_limits):
     """The :class:`JointLimits` of ``system`` whose arms' models give ``arm_limits`` (K
     :class:`ModelLimits`): each arm's own limits where it asks for its model's, else its
-    overrides. Raises as :func:`joint_limits`."""
+    overrides. Raises as :func:`joint_limits`, and if ``arm_limits`` are not K."""
     system = as_system(system)
+    if len(arm_limits) != system.num_arms:
+        raise CmmsError(f"{system.name!r} has {system.num_arms} arms but {len(arm_limits)} arms' model limits were given")
     effort, velocity, acceleration, names = [], [], [], []
     for k, (arm, limits) in enumerate(zip(system.arms, arm_limits)):
         label, n = arm.label(k), len(limits.joints)

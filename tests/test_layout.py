@@ -199,3 +199,15 @@ def test_model_version_and_symbolic_coefficients_refuse_bad_input(tmp_path):
     assert model_version(path, "arm 1")[0] == path and model_version(path, "arm 1") == model_version(path, "arm 2")
     with pytest.raises(CmmsError, match="model must be a cmms_drake.CmmsModel or PlantLayout, got str"):
         SymbolicCoefficients(paper_scenario("5.1"), "plant")
+
+
+def test_the_layout_s_limits_helpers_refuse_what_is_not_the_system_s():
+    from cmms_drake.model import model_limits, system_joint_limits
+    model = build_plant(paper_scenario("5.1"))
+    for arm in (-1, 2, 0.5, "0"):
+        with pytest.raises(CmmsError, match="arm must be an arm index in"):
+            model_limits(model, arm)
+    with pytest.raises(CmmsError, match="has 2 arms but 1 arms' model limits"):
+        system_joint_limits(paper_scenario("5.1"), [model_limits(model, 0)])
+    with pytest.raises(CmmsError, match="the model has 2 arms"):
+        PlantLayout.of(model, three_planar_arms())
