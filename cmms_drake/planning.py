@@ -113,7 +113,9 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
             limits between gridpoints, where the stages do not constrain them.
             After planning, the least ratios are checked in every stage
             (interpolation: its middle in s; collocation: its end; switching:
-            both ends; densely in stages whose joint path bends within them);
+            both ends; densely in stages whose joint path bends within them,
+            and at both ends and the middle of those whose samples come within
+            half the tolerance of it, where a peak between them could pass it);
             stages beyond the tolerance are halved and the path is planned
             again. None skips the check. The plan's wrench trajectory is linear
             between its samples (ten a stage, more where the torques turn fast or
@@ -199,10 +201,9 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
         result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = excess.kind_ratios
         over = excess.stages_over(tolerance)
         if not over.size:
-            dense = _bent_stages(result)
-            if dense.size:
-                excess = _dense_excess(result, dense, problem.limits.names)
-                over = excess.stages_over(tolerance)
+            between = _excess_between(result, excess.stages_over(0.5 * tolerance), problem.limits.names)
+            if between is not None:
+                excess, over = between, between.stages_over(tolerance)
                 result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = np.maximum(
                     [result.torque_ratio, result.velocity_ratio, result.acceleration_ratio], excess.kind_ratios)
         if not over.size and method == "lpp" and problem.system.contact == "rigid" and problem.internal_bounded:
@@ -350,18 +351,29 @@ def _bent_stages(result):
     return np.flatnonzero(bent)
 
 
-def _dense_excess(result, stages, names):
-    """The :class:`_Excess` of ``stages`` (unique) at :data:`DENSE_INTERVALS` samples a median
-    stage duration (ends included), each local maximum raised to the peak between its
-    neighbours (:func:`_peaks`)."""
+def _excess_between(result, near, names):
+    """The :class:`_Excess` between a plan's checked samples, or None where nothing needs a
+    look: the stages that bend (:func:`_bent_stages`) at :data:`DENSE_INTERVALS` samples a median
+    stage duration, and those of ``near`` (whose checked samples came within half the tolerance
+    of it) at their ends and middle in s, raised to the parabola's top: a peak off the samples,
+    as next to a stage's end in the switching integrator's stages, which plan() checks at both
+    ends only."""
+    bent = _bent_stages(result)
+    near = np.setdiff1d(near, bent)
     durations = np.diff(result.times)
-    counts = DENSE_INTERVALS * np.maximum(1, np.ceil(durations[stages] / np.median(durations))).astype(int)
-    parts = []
-    for count in np.unique(counts):
-        chosen = stages[counts == count]
-        s, ratios, joints, stage = result.limit_ratios(np.linspace(0.0, 1.0, count + 1), chosen)
-        parts.append((s, _peaks(ratios.reshape(chosen.size, count + 1, 3)).reshape(-1, 3), joints, stage))
-    return _Excess(*(np.concatenate(values) for values in zip(*parts)), names)
+    counts = DENSE_INTERVALS * np.maximum(1, np.ceil(durations[bent] / np.median(durations))).astype(int)
+    parts = [_peak_samples(result, bent[counts == count], count, "time") for count in np.unique(counts)]
+    if near.size:
+        parts.append(_peak_samples(result, near, 2, "path"))
+    return _Excess(*(np.concatenate(values) for values in zip(*parts)), names) if parts else None
+
+
+def _peak_samples(result, stages, count, along):
+    """:meth:`Plan.limit_ratios` of ``stages`` at ``count`` uniform intervals each (ends
+    included; along "time" or "path"), each local maximum raised to the peak between its
+    neighbours (:func:`_peaks`)."""
+    s, ratios, joints, stage = result.limit_ratios(np.linspace(0.0, 1.0, count + 1), stages, along)
+    return s, _peaks(ratios.reshape(stages.size, count + 1, 3)).reshape(-1, 3), joints, stage
 
 
 def _peaks(ratios):

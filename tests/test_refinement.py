@@ -4,7 +4,7 @@ steep path with uneven torque limits where a coarse grid passes the limits betwe
 import numpy as np
 import pytest
 
-from cmms_drake import DiscretizationError
+from cmms_drake import DiscretizationError, paper_scenario
 from cmms_drake.planning import _peaks, plan
 from cmms_drake.verification import check_plan
 from conftest import problem_for
@@ -89,3 +89,16 @@ def test_a_peak_next_to_the_last_sample_is_found():
     np.testing.assert_allclose(peaks[0, :, 0].max(), 1.0, rtol=1e-12)
     rising = 1.0 - (t - 1.5) ** 2  # its top beyond the stage's end: the end sample is the top
     np.testing.assert_array_equal(_peaks(np.stack([rising] * 3, axis=1)[None])[0, :, 0], rising)
+
+
+def test_a_switching_stage_whose_ends_near_the_tolerance_is_checked_inside():
+    # Found by the property test: the ratio of the last stage rises past 1.01 just before its
+    # end, where the switching integrator's checks at both ends see 1.0099989.
+    from test_fuzz import PolynomialPath
+    path = PolynomialPath([[0.39415782544839834, 1.0], [0.02626761905554925, 0.32584393755025154],
+                           [0.19330611348010268, 0.0], [-0.06373155798405022, 0.0]],
+                          [0.2011307121401324, 0.27664076647001884])
+    result = plan(paper_scenario("5.2"), "lpp", "switching", 13, path=path)
+    _, ratios, _, _ = result.limit_ratios(np.linspace(0.0, 1.0, 201), along="path")
+    assert ratios.max() <= 1.01
+    assert result.torque_ratio >= ratios[:, 0].max() - 1e-6  # the plan reports the peak it has
