@@ -201,7 +201,8 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
         result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = excess.kind_ratios
         over = excess.stages_over(tolerance)
         if not over.size:
-            between = _excess_between(result, excess.stages_over(0.5 * tolerance), problem.limits.names)
+            near = excess.stages_over((1.0 - NEAR_SHARE) * tolerance)
+            between = _excess_between(result, near, problem.limits.names)
             if between is not None:
                 excess, over = between, between.stages_over(tolerance)
                 result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = np.maximum(
@@ -329,6 +330,11 @@ DENSE_INTERVALS = 8
 #: largest value along the path (near a fold of an arm, or in the long stages of a coarse grid:
 #: there the limit ratio's peak within the stage can sit far from the sample checked).
 BEND_TOLERANCE = 1e-3
+#: A stage whose checked samples come within this share of ``torque_tolerance`` of it is also
+#: checked at its middle in s (:func:`_excess_between`). The largest rise of the ratio within a
+#: switching stage above its ends, over the paper's cases and 12 random variants at 13, 30 and
+#: 100 gridpoints, was 9.4e-4: a tenth of the default tolerance.
+NEAR_SHARE = 0.5
 
 
 def _checked_points(gridpoints):
@@ -354,8 +360,8 @@ def _bent_stages(result):
 def _excess_between(result, near, names):
     """The :class:`_Excess` between a plan's checked samples, or None where nothing needs a
     look: the stages that bend (:func:`_bent_stages`) at :data:`DENSE_INTERVALS` samples a median
-    stage duration, and those of ``near`` (whose checked samples came within half the tolerance
-    of it) at their ends and middle in s, raised to the parabola's top: a peak off the samples,
+    stage duration, and those of ``near`` (whose checked samples came within :data:`NEAR_SHARE`
+    of the tolerance) at their ends and middle in s, raised to the parabola's top: a peak off the samples,
     as next to a stage's end in the switching integrator's stages, which plan() checks at both
     ends only."""
     bent = _bent_stages(result)
