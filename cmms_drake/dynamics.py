@@ -103,6 +103,27 @@ def jacobian_transpose(c, wrenches):
                           axis=-1)
 
 
+def _check_overflow(series):
+    """Refuse a :class:`CoefficientSeries` whose terms are not finite: a path whose derivatives
+    are far beyond any motion (eq. (5)-(6) square the joint rates), which would read as an
+    infeasible path.
+
+    Raises:
+        CmmsError: naming the first such s and the joint rates there.
+    """
+    fields = ("a", "b", "g", "H", "c_v", "c_g")
+    if all(np.isfinite(getattr(series, name).sum()) for name in fields):  # (a sum is inf or NaN if any term is)
+        return
+    bad = np.zeros(len(series), dtype=bool)
+    for name in fields:
+        bad |= ~np.isfinite(getattr(series, name).reshape(len(series), -1)).all(axis=1)
+    k = int(np.argmax(bad))
+    largest = lambda values: f"up to {np.abs(values).max():.3g}" if np.isfinite(values).all() else "not finite"
+    raise CmmsError(
+        f"the dynamics of eq. (5)-(6) overflow at s = {series.s[k]:.6g}: the joint path's rates there "
+        f"(|q'| {largest(series.dq[k])}, |q''| {largest(series.ddq[k])}, per unit s) are beyond floating point")
+
+
 def _column(value):
     """A number, or values (m,) as a column (m, 1), to scale rows of coefficients."""
     return np.asarray(value, dtype=float)[..., None]
@@ -368,6 +389,13 @@ class PathDynamics:
                 self._memo, self._ahead = outer
 
     def _evaluate_many(self, s):
+        """The coefficients at ``s`` (m,), refused where they overflow (:func:`_check_overflow`)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            series = self._coefficients(s)
+        _check_overflow(series)
+        return series
+
+    def _coefficients(self, s):
         points = self.pose_path.evaluate_many(s)
         joints = self.joint_path.evaluate_many(s)
         V1, V2 = self._path_velocities(points, joints.dq, joints.ddq)

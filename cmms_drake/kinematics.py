@@ -89,7 +89,7 @@ def inverse_kinematics(geometry, elbow_sign, x, dx, ddx, s, arm):
         l1, l2, _ = lengths
         raise UnreachableError(
             f"{arm} cannot reach the grasp at s = {s[k]:.6g}: its wrist at "
-            f"({wrist[k, 0] + base[0]:.6g}, {wrist[k, 1] + base[1]:.6g}) m is {np.linalg.norm(wrist[k]):.6g} m "
+            f"({wrist[k, 0] + base[0]:.6g}, {wrist[k, 1] + base[1]:.6g}) m is {np.hypot(*wrist[k]):.6g} m "
             f"from the base, outside [{abs(l1 - l2):.6g}, {l1 + l2:.6g}] m")
     if failure == _SINGULAR:
         raise UnreachableError(f"{arm} is singular at s = {s[k]:.6g} (q2 = {q[k, 1]:.6g} rad)")

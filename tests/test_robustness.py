@@ -1,5 +1,7 @@
 """Property-based: every plan returned holds its limits; every failure is the package's error."""
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
@@ -61,3 +63,17 @@ def test_complex_path_values_are_refused():
 
     with pytest.raises(CmmsError, match="p must be real numbers"):
         plan(paper_scenario("5.1"), path=ComplexPath())
+
+
+def test_a_path_whose_dynamics_overflow_is_refused_naming_where():
+    """p'(s) of 1e200 m: eq. (5)-(6) square the joint rates past floating point. That is the
+    package's error naming s, without numpy's warnings, not an infeasible path."""
+    class Steep(ObjectPath):
+        def evaluate_many(self, s):
+            point = StraightLinePath((0.35, 1.0), (0.65, 1.4)).evaluate_many(s)
+            return point._replace(dp=point.dp * 1e200)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(CmmsError, match=r"overflow at s = 0: the joint path's rates there \(\|q'\| up to"):
+            plan(paper_scenario("5.1"), path=Steep())
