@@ -330,10 +330,10 @@ DENSE_INTERVALS = 8
 #: largest value along the path (near a fold of an arm, or in the long stages of a coarse grid:
 #: there the limit ratio's peak within the stage can sit far from the sample checked).
 BEND_TOLERANCE = 1e-3
-#: A stage whose checked samples come within this share of ``torque_tolerance`` of it is also
-#: checked at its middle in s (:func:`_excess_between`). The largest rise of the ratio within a
-#: switching stage above its ends, over the paper's cases and 12 random variants at 13, 30 and
-#: 100 gridpoints, was 9.4e-4: a tenth of the default tolerance.
+#: A stage whose checked samples pass 1 + (1 - NEAR_SHARE) ``torque_tolerance`` (within this share
+#: of the tolerance of its bound) is also checked at its middle in s (:func:`_excess_between`). The
+#: largest rise of the ratio within a switching stage above its ends, over the paper's cases and
+#: 12 random variants at 13, 30 and 100 gridpoints, was 9.4e-4: a tenth of the default tolerance.
 NEAR_SHARE = 0.5
 
 
@@ -360,9 +360,9 @@ def _bent_stages(result):
 def _excess_between(result, near, names):
     """The :class:`_Excess` between a plan's checked samples, or None where nothing needs a
     look: the stages that bend (:func:`_bent_stages`) at :data:`DENSE_INTERVALS` samples a median
-    stage duration, and those of ``near`` (whose checked samples came within :data:`NEAR_SHARE`
-    of the tolerance) at their ends and middle in s, raised to the parabola's top: a peak off the samples,
-    as next to a stage's end in the switching integrator's stages, which plan() checks at both
+    stage duration, and those of ``near`` (whose checked samples came near the tolerance:
+    :data:`NEAR_SHARE`) at their ends and middle in s, the middle raised to the parabola's top: a
+    peak off the samples, as next to the end of a switching stage, which plan() checks at both
     ends only."""
     bent = _bent_stages(result)
     near = np.setdiff1d(near, bent)
