@@ -112,7 +112,7 @@ def _check_overflow(series):
         CmmsError: naming the first such s and the joint rates there.
     """
     fields = ("a", "b", "g", "H", "c_v", "c_g")
-    if all(np.isfinite(getattr(series, name).sum()) for name in fields):  # (a sum is inf or NaN if any term is)
+    if all(np.isfinite(getattr(series, name)).all() for name in fields):
         return
     bad = np.zeros(len(series), dtype=bool)
     for name in fields:
@@ -503,20 +503,21 @@ def check_corners(path, num_samples=CORNER_SAMPLES):
     """
     s = np.linspace(0.0, 1.0, num_samples)
     points = path.evaluate_many(s)
-    step = np.linalg.norm(np.diff(points.V, axis=0), axis=1)
-    scale = max(np.abs(points.V).max(), 1e-300)
-    curvature = np.linalg.norm(points.A, axis=1)
-    allowed = 4.0 * np.diff(s) * np.maximum(curvature[:-1], curvature[1:]) + 1e-9 * scale
+    scale = max(np.abs(points.V).max(), 1e-300)  # (V and A in units of it: their norms do not overflow)
+    step = np.linalg.norm(np.diff(points.V / scale, axis=0), axis=1)
+    with np.errstate(over="ignore"):  # (an A beyond floating point allows any step)
+        curvature = np.linalg.norm(points.A / scale, axis=1)
+    allowed = 4.0 * np.diff(s) * np.maximum(curvature[:-1], curvature[1:]) + 1e-9
     corners = np.flatnonzero(step > allowed)
     if corners.size:
         low, high = s[corners[0]], s[corners[0] + 1]
         jump = step[corners[0]]
         for _ in range(40):  # the jump stays in the half whose ends differ by most of it
             middle = 0.5 * (low + high)
-            V = path.evaluate_many(np.array([low, middle, high])).V
+            V = path.evaluate_many(np.array([low, middle, high])).V / scale
             low, high = (low, middle) if np.linalg.norm(V[1] - V[0]) > 0.5 * jump else (middle, high)
         raise CmmsError(
-            f"the path's velocity V = [w; p'] jumps by {jump:.3g} (of {scale:.3g}) at s = {0.5 * (low + high):.6g}: "
+            f"the path's velocity V = [w; p'] jumps by {jump * scale:.3g} (of {scale:.3g}) at s = {0.5 * (low + high):.6g}: "
             "a corner, which the planner would pass at full speed; split the path there and plan "
             "each piece to rest (sdot_end=0), or smooth the corner")
 

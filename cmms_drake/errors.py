@@ -31,7 +31,8 @@ class DiscretizationError(CmmsError):
     """The planned motion passes a torque limit between gridpoints by more than the tolerance.
 
     Attributes:
-        s: where it passes the limit most.
+        s: where it passes the limit most (of the samples checked; a peak between two
+            samples is named by the one next to it, with the peak's ratio).
         ratio: |tau| / limit there (> 1).
     """
 

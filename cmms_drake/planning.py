@@ -115,7 +115,8 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
             (interpolation: its middle in s; collocation: its end; switching:
             both ends; densely in stages whose joint path bends within them,
             and at both ends and the middle of those whose samples come within
-            half the tolerance of it, where a peak between them could pass it);
+            half the tolerance of it, or 3e-3 where that is wider, where a peak
+            between them could pass it);
             stages beyond the tolerance are halved and the path is planned
             again. None skips the check. The plan's wrench trajectory is linear
             between its samples (ten a stage, more where the torques turn fast or
@@ -201,7 +202,7 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
         result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = excess.kind_ratios
         over = excess.stages_over(tolerance)
         if not over.size:
-            near = excess.stages_over((1.0 - NEAR_SHARE) * tolerance)
+            near = excess.stages_over(tolerance - max(NEAR_SHARE * tolerance, NEAR_BAND))
             between = _excess_between(result, near, problem.limits.names)
             if between is not None:
                 excess, over = between, between.stages_over(tolerance)
@@ -313,7 +314,7 @@ class _Excess:
     def error(self, tolerance, refinements):
         k = int(np.argmax(self.ratios))
         kind, name = self.KINDS[self.kinds[k]], self.names[self.joints[k]]
-        needs = (f"needs {self.ratios[k]:.6g} times the {kind} limit of {name}"
+        needs = (f"needs {self.ratios[k]:.7g} times the {kind} limit of {name}"
                  if np.isfinite(self.ratios[k]) else "needs wrenches beyond the internal-force limits")
         return DiscretizationError(
             f"after {refinements} refinement(s) the planned motion still {needs} at s = {self.s[k]:.6g}, "
@@ -330,11 +331,12 @@ DENSE_INTERVALS = 8
 #: largest value along the path (near a fold of an arm, or in the long stages of a coarse grid:
 #: there the limit ratio's peak within the stage can sit far from the sample checked).
 BEND_TOLERANCE = 1e-3
-#: A stage whose checked samples pass 1 + (1 - NEAR_SHARE) ``torque_tolerance`` (within this share
-#: of the tolerance of its bound) is also checked at its middle in s (:func:`_excess_between`). The
-#: largest rise of the ratio within a switching stage above its ends, over the paper's cases and
-#: 12 random variants at 13, 30 and 100 gridpoints, was 9.4e-4: a tenth of the default tolerance.
-NEAR_SHARE = 0.5
+#: A stage whose checked samples come within NEAR_SHARE of ``torque_tolerance``, or NEAR_BAND
+#: where that is wider, of 1 + ``torque_tolerance`` is also checked at its middle in s
+#: (:func:`_excess_between`): the ratio's rise within a stage above its checked samples does not
+#: shrink with the tolerance. The largest rise seen, in switching stages of the paper's cases,
+#: their random variants and random polynomial paths at 13 to 100 gridpoints, was 1.5e-3.
+NEAR_SHARE, NEAR_BAND = 0.5, 3e-3
 
 
 def _checked_points(gridpoints):
@@ -361,14 +363,15 @@ def _excess_between(result, near, names):
     """The :class:`_Excess` between a plan's checked samples, or None where nothing needs a
     look: the stages that bend (:func:`_bent_stages`) at :data:`DENSE_INTERVALS` samples a median
     stage duration, and those of ``near`` (whose checked samples came near the tolerance:
-    :data:`NEAR_SHARE`) at their ends and middle in s, the middle raised to the parabola's top: a
+    :data:`NEAR_SHARE`, :data:`NEAR_BAND`) at their ends and middle in s, the middle raised to the parabola's top: a
     peak off the samples, as next to the end of a switching stage, which plan() checks at both
     ends only."""
-    bent = _bent_stages(result)
-    near = np.setdiff1d(near, bent)
-    durations = np.diff(result.times)
-    counts = DENSE_INTERVALS * np.maximum(1, np.ceil(durations[bent] / np.median(durations))).astype(int)
-    parts = [_peak_samples(result, bent[counts == count], count, "time") for count in np.unique(counts)]
+    bent, parts = _bent_stages(result), []
+    if bent.size:
+        durations = np.diff(result.times)
+        counts = DENSE_INTERVALS * np.maximum(1, np.ceil(durations[bent] / np.median(durations))).astype(int)
+        parts = [_peak_samples(result, bent[counts == count], count, "time") for count in np.unique(counts)]
+        near = np.setdiff1d(near, bent)
     if near.size:
         parts.append(_peak_samples(result, near, 2, "path"))
     return _Excess(*(np.concatenate(values) for values in zip(*parts)), names) if parts else None

@@ -102,3 +102,20 @@ def test_a_switching_stage_whose_ends_near_the_tolerance_is_checked_inside():
     _, ratios, _, _ = result.limit_ratios(np.linspace(0.0, 1.0, 201), along="path")
     assert ratios.max() <= 1.01
     assert result.torque_ratio >= ratios[:, 0].max() - 1e-6  # the plan reports the peak it has
+
+
+def test_a_small_tolerance_checks_inside_the_stages_near_it_too():
+    # Found in review: at torque_tolerance 1e-3 a switching stage whose ends and middle are
+    # 1.0002, 1.0015 and 0.9998 (its ratio rises 1.5e-3 above its ends) was never looked inside
+    # while "near" was half the tolerance; the plan said 1.000999 and was 1.0017.
+    from test_fuzz import PolynomialPath
+    path = PolynomialPath([[0.3521777768933066, 1.0506060415404357], [0.22740663026368474, 0.4133193022834196]],
+                          [0.1722581649328806, -0.18503024458791884, 0.18141849668071802])
+    try:
+        result = plan(paper_scenario("5.1"), "lpp", "switching", 13, path=path, torque_tolerance=1e-3,
+                      max_refinements=6)
+    except DiscretizationError as error:  # (the grid cannot meet it: said so, with where)
+        assert error.ratio > 1.001 and 0.0 <= error.s <= 1.0
+        return
+    _, ratios, _, _ = result.limit_ratios(np.linspace(0.0, 1.0, 101), along="path")
+    assert ratios.max() <= 1.001

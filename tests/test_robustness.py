@@ -66,14 +66,17 @@ def test_complex_path_values_are_refused():
 
 
 def test_a_path_whose_dynamics_overflow_is_refused_naming_where():
-    """p'(s) of 1e200 m: eq. (5)-(6) square the joint rates past floating point. That is the
-    package's error naming s, without numpy's warnings, not an infeasible path."""
+    """p'(s) growing to 1e200 m near s = 1: eq. (5)-(6) square the joint rates past floating
+    point. That is the package's error naming s, without numpy's warnings (the corner check's
+    norms too), not an infeasible path or a corner."""
     class Steep(ObjectPath):
         def evaluate_many(self, s):
+            s = np.asarray(s, dtype=float)
             point = StraightLinePath((0.35, 1.0), (0.65, 1.4)).evaluate_many(s)
-            return point._replace(dp=point.dp * 1e200)
+            growth = 10.0 ** (400.0 * (s - 0.5))[:, None]
+            return point._replace(dp=point.dp * (1.0 + growth), ddp=point.dp * growth * 400.0 * np.log(10.0))
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        with pytest.raises(CmmsError, match=r"overflow at s = 0: the joint path's rates there \(\|q'\| up to"):
-            plan(paper_scenario("5.1"), path=Steep())
+        with pytest.raises(CmmsError, match=r"overflow at s = 0\.91\d+: the joint path's rates there \(\|q'\| up to"):
+            plan(paper_scenario("5.1"), path=Steep(), num_gridpoints=13)
