@@ -223,7 +223,8 @@ class PlanarArmPath:
         self._reference = np.unwrap(self._raw(self._s)[0], axis=0)
 
     def _task(self, s):
-        return grasp_task(self.path.planar_points(s), self.offset, self.tip_angle)
+        with np.errstate(over="ignore", invalid="ignore"):  # (beyond floating point: the dynamics refuse it, naming s)
+            return grasp_task(self.path.planar_points(s), self.offset, self.tip_angle)
 
     def _raw(self, s):
         return inverse_kinematics(self.geometry, self.elbow_sign, *self._task(s), s=s, arm=self.arm)
