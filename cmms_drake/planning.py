@@ -335,7 +335,7 @@ BEND_TOLERANCE = 1e-3
 #: where that is wider, of 1 + ``torque_tolerance`` is also checked at its middle in s
 #: (:func:`_excess_between`): the ratio's rise within a stage above its checked samples does not
 #: shrink with the tolerance. The largest rise seen, in switching stages of the paper's cases,
-#: their random variants and random polynomial paths at 13 to 100 gridpoints, was 1.5e-3.
+#: their random variants and 60 random polynomial paths at 10 to 100 gridpoints, was 1.5e-3.
 NEAR_SHARE, NEAR_BAND = 0.5, 3e-3
 
 
