@@ -131,8 +131,8 @@ def checked_path_points(path, s):
         if array.shape != shape:
             raise CmmsError(f"{name}.evaluate_many: {field} must have shape {shape} for {s.size} values of s, "
                             f"got {array.shape}")
-        bad = ~np.isfinite(array.reshape(s.size, -1)).all(axis=1)
-        if bad.any():
+        if not np.isfinite(array).all():
+            bad = ~np.isfinite(array.reshape(s.size, -1)).all(axis=1)
             raise CmmsError(f"{name}.evaluate_many: {field} is not finite at s = {s[bad.argmax()]:.6g}")
         fields.append(array)
     return PathPoint(*fields)

@@ -17,7 +17,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from cmms_drake import circuits
 from cmms_drake.dynamics import CoefficientSeries
-from cmms_drake.errors import CmmsError
+from cmms_drake.errors import CmmsError, check_finite, plain
 from cmms_drake.kinematic_limits import kinematic_ratios
 from cmms_drake.least_internal import least_internal_wrenches
 
@@ -36,6 +36,14 @@ TORQUE_RESOLUTION = 1e-2
 #: within its least torque ratio times 1 + RATIO_SLACK (the set at the ratio itself is a face,
 #: of no thickness for the interior-point QP).
 RATIO_SLACK = 1e-6
+
+
+def _checked_fractions(fractions):
+    """``fractions`` (F,; or one number) as floats (F,) in [0, 1], or the package's error."""
+    values = np.atleast_1d(check_finite("fractions", fractions, np.shape(fractions)))
+    if values.ndim != 1 or np.any((values < 0.0) | (values > 1.0)):
+        raise CmmsError(f"fractions must be a 1-D array of numbers in [0, 1], got {plain(fractions)}")
+    return values
 
 
 def stage_times(gridpoints, x):
@@ -178,9 +186,23 @@ class Plan:
         """
         if along not in ("time", "path"):
             raise CmmsError(f"along must be 'time' or 'path', got {along!r}")
-        stages = np.arange(self.sddot.size) if stages is None else np.asarray(stages, dtype=int)
+        fractions, stages = _checked_fractions(fractions), self._checked_stages(stages)
+        if not fractions.size or not stages.size:
+            return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3), dtype=int), np.zeros(0, dtype=int)
         with self.problem.lock:
-            return self._limit_ratios(np.asarray(fractions, dtype=float), stages, along)
+            return self._limit_ratios(fractions, stages, along)
+
+    def _checked_stages(self, stages):
+        """``stages`` as stage indices (k,) of this plan (default: all N), or the package's error."""
+        if stages is None:
+            return np.arange(self.sddot.size)
+        values = np.asarray(stages)
+        if values.size == 0 and values.ndim == 1:
+            return values.astype(int)
+        if values.dtype.kind not in "iu" or values.ndim != 1 or np.any((values < 0) | (values >= self.sddot.size)):
+            raise CmmsError(f"stages must be a 1-D array of stage indices in [0, {self.sddot.size}), "
+                            f"got {plain(stages)}")
+        return values.astype(int)
 
     def _limit_ratios(self, fractions, stages, along):
         stage, fraction = np.repeat(stages, fractions.size), np.tile(fractions, stages.size)

@@ -203,3 +203,26 @@ def test_limit_ratios_along_the_path_sample_the_middles_in_s():
     np.testing.assert_allclose(path_ratios.reshape(-1, 3, 3)[:, [0, 2]].reshape(-1, 3), time_ratios, rtol=1e-12)
     with pytest.raises(CmmsError, match="along must be 'time' or 'path'"):
         result.limit_ratios([0.5], along="s")
+
+
+@pytest.mark.parametrize("fractions, stages, message", [
+    ([1.5], None, r"fractions must be a 1-D array of numbers in \[0, 1\]"),
+    ([float("nan")], None, "fractions must be finite"),
+    ([[0.5]], None, "fractions must be a 1-D array"),
+    ("a", None, "fractions must be numbers"),
+    ([0.5], [-1], r"stages must be a 1-D array of stage indices in \[0, \d+\)"),
+    ([0.5], [10 ** 6], "stages must be"),
+    ([0.5], [True], "stages must be"),
+    ([0.5], [0.5], "stages must be"),
+])
+def test_limit_ratios_refuse_bad_samples_with_the_package_error(fractions, stages, message):
+    with pytest.raises(CmmsError, match=message):
+        plan_for("5.1", "old").limit_ratios(fractions, stages)
+
+
+def test_limit_ratios_of_no_samples_are_empty():
+    result = plan_for("5.1", "old")
+    for fractions, stages in (([0.5], []), ([], None)):
+        s, ratios, joints, stage = result.limit_ratios(fractions, stages)
+        assert s.shape == stage.shape == (0,) and ratios.shape == joints.shape == (0, 3)
+    np.testing.assert_array_equal(result.limit_ratios(0.5)[1], result.limit_ratios([0.5])[1])
