@@ -63,6 +63,8 @@ def _cut(lines, verts, count, a, b, c, source, out_lines, out_verts, distance):
     whole polygon (``out_*`` untouched).
     ``distance`` is scratch space for ``count`` values."""
     norm = np.sqrt(a * a + b * b)
+    if norm == np.inf and np.isfinite(a) and np.isfinite(b):  # (the squares overflow, the line does not)
+        norm = np.hypot(a, b)
     if norm == 0.0:
         return -1 if c >= 0.0 else 0
     a, b, c = a / norm, b / norm, c / norm

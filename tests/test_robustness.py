@@ -80,3 +80,20 @@ def test_a_path_whose_dynamics_overflow_is_refused_naming_where():
         warnings.simplefilter("error")
         with pytest.raises(CmmsError, match=r"overflow at s = 0\.91\d+: the joint path's rates there \(\|q'\| up to"):
             plan(paper_scenario("5.1"), path=Steep(), num_gridpoints=13)
+
+
+@pytest.mark.parametrize("factor, message", [
+    (1e10, r"the traversal would take 1\.\d+e\+09 s"),
+    (1e30, r"rests on the whole stage \[0, 0\.0833333\] \(sdot = 0 at both its ends, or below what the planner"),
+    (1e100, "rests on the whole stage"),  # (the polygons' lines had overflowed: "speeds of 1e4 1/s and more")
+])
+def test_a_path_too_long_to_traverse_says_so(factor, message):
+    """p'(s) scaled by ``factor``: path speeds far below any the planner resolves are refused as
+    too slow, not as too few gridpoints or as limits too loose."""
+    class Long(ObjectPath):
+        def evaluate_many(self, s):
+            point = StraightLinePath((0.35, 1.0), (0.65, 1.4)).evaluate_many(s)
+            return point._replace(dp=point.dp * factor)
+
+    with pytest.raises(CmmsError, match=message):
+        plan(paper_scenario("5.1"), path=Long(), num_gridpoints=13)
