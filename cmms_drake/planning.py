@@ -242,15 +242,9 @@ MAX_TRAVERSAL_TIME = 1e6
 def _check_speeds(profile):
     """Refuse profiles that reach the stages' cap on sdot^2 (:data:`~cmms_drake.stages.MAX_X`),
     limits so loose that the path speed is unbounded for any practical purpose, and profiles so
-    slow that the traversal takes longer than :data:`MAX_TRAVERSAL_TIME` or never ends (a stage
-    at rest at both ends)."""
+    slow that the traversal takes longer than :data:`MAX_TRAVERSAL_TIME`."""
     sdot = np.sqrt(np.maximum(profile.x, 0.0))
-    speeds = sdot[:-1] + sdot[1:]
-    if np.any(speeds <= 0.0) and speeds.size > 1:  # (with one stage, the Plan's own error: too few gridpoints)
-        i = int(np.argmax(speeds <= 0.0))
-        raise CmmsError(f"the profile rests on the whole stage [{profile.gridpoints[i]:.6g}, "
-                        f"{profile.gridpoints[i + 1]:.6g}] (sdot = 0 at both its ends, or below what the planner "
-                        "resolves): the traversal would not end; are the limits meant to be that small?")
+    speeds = sdot[:-1] + sdot[1:]  # a stage at rest at both ends is the Plan's own error to report
     with np.errstate(over="ignore"):
         duration = np.sum(2.0 * np.diff(profile.gridpoints)[speeds > 0] / speeds[speeds > 0])
     if not duration <= MAX_TRAVERSAL_TIME:
@@ -369,9 +363,9 @@ def _excess_between(result, near, names):
     """The :class:`_Excess` between a plan's checked samples, or None where nothing needs a
     look: the stages that bend (:func:`_bent_stages`) at :data:`DENSE_INTERVALS` samples a median
     stage duration, and those of ``near`` (whose checked samples came near the tolerance:
-    :data:`NEAR_SHARE`, :data:`NEAR_BAND`) at their ends and middle in s, the middle raised to the parabola's top: a
-    peak off the samples, as next to the end of a switching stage, which plan() checks at both
-    ends only."""
+    :data:`NEAR_SHARE`, :data:`NEAR_BAND`) at their ends and middle in s, the middle raised to
+    the parabola's top: a peak off the samples, as next to the end of a switching stage, which
+    plan() checks at both ends only."""
     bent, parts = _bent_stages(result), []
     if bent.size:
         durations = np.diff(result.times)

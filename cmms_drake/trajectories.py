@@ -52,8 +52,10 @@ def stage_times(gridpoints, x):
     speeds = sdot[:-1] + sdot[1:]
     if np.any(speeds <= 0.0):
         i = int(np.argmax(speeds <= 0.0))
-        raise CmmsError(f"the profile rests on the whole stage [{gridpoints[i]:.6g}, {gridpoints[i + 1]:.6g}]: "
-                        "use at least 3 gridpoints to start and end at rest")
+        why = (": use at least 3 gridpoints to start and end at rest" if speeds.size == 1 else
+               " (sdot = 0 at both its ends, or below what the planner resolves): the traversal would not end; "
+               "are the limits meant to be that small?")
+        raise CmmsError(f"the profile rests on the whole stage [{gridpoints[i]:.6g}, {gridpoints[i + 1]:.6g}]{why}")
     return np.concatenate([[0.0], np.cumsum(2.0 * np.diff(gridpoints) / speeds)])
 
 
