@@ -27,8 +27,8 @@ from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, WeldJoint
 
 from cmms_drake.errors import CmmsError
 from cmms_drake.kinematics import ArmGeometry
-from cmms_drake.model import (ModelLimits, arm_instance_name, arm_package_paths, build_plant, effort_override, model_limits,
-                              system_joint_limits)
+from cmms_drake.model import (ModelLimits, arm_instance_name, arm_package_paths, arms_model_limits, build_plant,
+                              effort_override, system_joint_limits)
 from cmms_drake.robots import arm_joints, model_version
 from cmms_drake.system import as_system
 
@@ -89,7 +89,7 @@ class PlantLayout(NamedTuple):
             raise CmmsError(f"the model has {len(model.arms)} arms, {system.name!r} {system.num_arms}")
         plant = model.plant
         context = plant.CreateDefaultContext()
-        arms = []
+        arms, limits = [], arms_model_limits(model, system)
         for k, (instance, tip) in enumerate(zip(model.arms, model.tips)):
             joints = model.arm_joints(k)
             geometry = model.arm_geometry(k) if joints else None
@@ -101,7 +101,7 @@ class PlantLayout(NamedTuple):
             arms.append(ArmLayout(
                 tuple(int(joint.velocity_start()) for joint in joints),
                 tuple(int(joint.position_start()) for joint in joints),
-                model_limits(model, k, not isinstance(system.arms[k].effort_limits, str)),
+                limits[k],
                 tuple(world_weld_frame(plant, instance).CalcPoseInWorld(context).GetAsMatrix34().ravel()),
                 None if geometry is None else (tuple(geometry.base), tuple(geometry.lengths)), structure))
         start = None if model.welded_to is not None else int(model.bar.floating_velocities_start_in_v())

@@ -264,8 +264,13 @@ def joint_limits(model, system):
             (names the arm and the joint), or an override of the wrong length.
     """
     system = as_system(system)
-    return system_joint_limits(system, [model_limits(model, k, not isinstance(arm.effort_limits, str))
-                                        for k, arm in enumerate(system.arms)])
+    return system_joint_limits(system, arms_model_limits(model, system))
+
+
+def arms_model_limits(model, system):
+    """Each arm's :class:`ModelLimits` (K,) of ``system`` on its finalized ``model``, without the
+    effort limits of the arms whose system overrides them."""
+    return [model_limits(model, k, not isinstance(arm.effort_limits, str)) for k, arm in enumerate(system.arms)]
 
 
 def system_joint_limits(system, arm_limits):
