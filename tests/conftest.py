@@ -1,6 +1,7 @@
 import functools
 import weakref
 
+import numpy as np
 import pytest
 
 import cmms_drake
@@ -28,7 +29,26 @@ def checked_plan(*args, **options):
         assert check.torque_ratio <= limit, (check.torque_ratio, check.worst_joint, check.worst_s)
         assert check.velocity_ratio <= limit and check.acceleration_ratio <= limit, check
         _CHECKED.add(result)
+    if result not in _CONTINUOUS:
+        assert_joint_path_continuous(result)
+        _CONTINUOUS.add(result)
     return result
+
+
+_CONTINUOUS = weakref.WeakSet()
+
+
+def assert_joint_path_continuous(result, samples=2001):
+    """The plan's joint path q(s) moves between neighbouring samples h apart by no more than
+    its rates there allow (|dq| <= 1.5 h max|q'| + h^2 max|q''|): no branch flip or 2 pi jump."""
+    s = np.linspace(0.0, 1.0, samples)
+    q, dq, ddq = result.problem.dynamics.joint_motion(s)
+    h = s[1] - s[0]
+    step = np.abs(np.diff(q, axis=0))
+    allowed = 1.5 * h * np.maximum(np.abs(dq[:-1]), np.abs(dq[1:])) + h ** 2 * np.abs(ddq).max(axis=0) + 1e-9
+    k, j = np.unravel_index(np.argmax(step - allowed), step.shape)
+    assert step[k, j] <= allowed[k, j], (f"joint {j} jumps by {step[k, j]:.3g} between s = {s[k]:.6g} and "
+                                         f"{s[k + 1]:.6g}, its rates allow {allowed[k, j]:.3g}")
 
 
 @pytest.fixture(autouse=True)
