@@ -7,9 +7,10 @@ interpolation between far vertices, so it is as exact as the lines. Sets start a
 |u| <= :data:`U_BOX`, 0 <= x <= ``x_max`` and are cut by half-planes one at a time
 (:func:`polygons`); a planning stage with interpolation is a gridpoint's polygon cut by the next
 gridpoint's, sheared by x' = x + 2 delta u (:func:`stage_polygons`). TOPP-RA's two passes
-(:func:`backward_pass`, :func:`forward_pass`) and the switching integrator's first curves
-(:func:`switching_meet`) run over the stages' polygons here, as their Python loops over the
-stages one at a time do (the tests hold them bit for bit).
+(:func:`backward_pass`, :func:`forward_pass`) run over the stages' polygons here, and the
+switching integrator's first curves (:mod:`cmms_drake.switching_kernels`) over their
+:func:`switching_bound` and :func:`switching_top`, as their Python loops over the stages one at
+a time do (the tests hold them bit for bit).
 
 The kernels are compiled with numba (``cache=True``: the first use after an install compiles
 them, in seconds, and later processes load them from the cache).
@@ -380,105 +381,21 @@ def reaching_interval(lines, verts, count, delta, x, low_next, high_next):
     return found, -np.inf if low <= -0.999 * U_BOX else low, np.inf if high >= 0.999 * U_BOX else high
 
 
-# --- The switching integrator's first curves over polygon stages, compiled --------------------
-# (cmms_drake.switching's _meet and the _Stepper and _Integrator steps it takes, in the same
-# order of floating-point operations: the Python loop asked about 900 bounds a plan at N = 400.)
+# --- The switching integrator's questions of polygon stages (cmms_drake.switching_kernels) ---
 
 @njit(cache=True, error_model="numpy")
-def _bound(lines, verts, counts, deltas, i, x, side):
-    """_Integrator.bound: sddot_max (side > 0) or sddot_min at gridpoint i and sdot^2 x, NaN if none."""
-    found, low, high = reaching_interval(lines[i], verts[i], counts[i], deltas[i], max(x, 0.0), -np.inf, np.inf)
+def switching_bound(stages, i, x, side):
+    """_Integrator.bound over the stages' polygons ``stages`` = (lines, verts, counts, deltas):
+    sddot_max (side > 0) or sddot_min at gridpoint i and sdot^2 x >= 0, NaN if none."""
+    lines, verts, counts, deltas = stages
+    found, low, high = reaching_interval(lines[i], verts[i], counts[i], deltas[i], x, -np.inf, np.inf)
     if not found:
         return np.nan
     return high if side > 0 else low
 
 
 @njit(cache=True, error_model="numpy")
-def _admits(lines, verts, counts, deltas, i, x, u):
-    """_Integrator.admits: whether sddot u is admissible at gridpoint i and sdot^2 x."""
-    low, high = _bound(lines, verts, counts, deltas, i, x, -1), _bound(lines, verts, counts, deltas, i, x, 1)
-    return not np.isnan(low) and low <= u <= high
-
-
-@njit(cache=True, error_model="numpy")
-def _slide(lines, verts, counts, deltas, s, i, x, d):
-    """_Integrator.slide: the MVC's sdot^2 at gridpoint i + d if the step onto it is admissible at
-    both ends, else NaN."""
-    j = i + d
-    target = _bounding_box(verts[j], counts[j])[3] if counts[j] else -np.inf
-    if not np.isfinite(target):
-        return np.nan
-    u = (target - x) / (2.0 * (s[j] - s[i]))
-    if _admits(lines, verts, counts, deltas, i, x, u) and _admits(lines, verts, counts, deltas, j, target, u):
-        return target
-    return np.nan
-
-
-@njit(cache=True, error_model="numpy")
-def _advance(lines, verts, counts, deltas, s, state, points, k, d, steps):
-    """_Stepper.advance of curve k (its gridpoint, sdot^2 and on-MVC flag in ``state[k]``, its
-    points in ``points[k]``, NaN where it has none), direction d; counts the steps in steps[0]."""
-    N = s.size - 1
-    i, x = int(state[k, 0]), state[k, 1]
-    if not 0 <= i + d <= N or state[k, 2] > 0.0:
-        return False
-    side = 1 if d > 0 else -1
-    h = s[i + d] - s[i]
-    u1 = _bound(lines, verts, counts, deltas, i, x, side)
-    predicted = np.nan if np.isnan(u1) else x + 2.0 * h * u1
-    u2 = np.nan if np.isnan(predicted) or predicted < 0.0 else _bound(lines, verts, counts, deltas, i + d,
-                                                                      predicted, side)
-    if not np.isnan(u1):
-        steps[0] += 1
-    if np.isnan(u2) or x + h * (u1 + u2) < 0.0:
-        slide = _slide(lines, verts, counts, deltas, s, i, x, d)
-        if np.isnan(slide):
-            state[k, 2] = 1.0
-            return False
-        x = slide
-    else:
-        x = x + h * (u1 + u2)
-    state[k, 0], state[k, 1] = i + d, x
-    points[k, i + d] = x
-    return True
-
-
-@njit(cache=True, error_model="numpy")
-def switching_meet(lines, verts, counts, deltas, s, x_start, x_end):
-    """switching's _meet over polygon stages: forward from the start and backward from the end
-    until they cross. Returns the points of both curves (2, N + 1; NaN where a curve has none),
-    their state (2, 3: gridpoint, sdot^2, 1 if it ran into the MVC) and the step count."""
-    N = s.size - 1
-    points = np.full((2, N + 1), np.nan)
-    state = np.array([[0.0, x_start, 0.0], [float(N), x_end, 0.0]])
-    points[0, 0], points[1, N] = x_start, x_end
-    steps = np.zeros(1, dtype=np.int64)
-    args = (lines, verts, counts, deltas, s, state, points)
-    while state[0, 0] < state[1, 0]:
-        ahead = _advance(*args, 0, 1, steps)
-        back = state[0, 0] < state[1, 0] and _advance(*args, 1, -1, steps)
-        if not (ahead or back):
-            break
-    if state[0, 2] > 0.0 or state[1, 2] > 0.0:
-        while _advance(*args, 1, -1, steps):
-            pass
-        while _advance(*args, 0, 1, steps) and state[0, 1] < _or_inf(points[1, int(state[0, 0])]):
-            pass
-        for i in range(N + 1):
-            if not np.isnan(points[0, i]) and points[0, i] >= _or_inf(points[1, i]):
-                state[0, 2] = 0.0  # it crossed the backward curve before the MVC: they meet
-        return points, state, steps[0]
-    m = int(state[0, 0])
-    if points[0, m] <= points[1, m]:
-        while _advance(*args, 0, 1, steps) and state[0, 1] < points[1, int(state[0, 0])]:
-            pass
-    else:
-        while _advance(*args, 1, -1, steps) and state[1, 1] < points[0, int(state[1, 0])]:
-            pass
-    return points, state, steps[0]
-
-
-@njit(cache=True, error_model="numpy")
-def _or_inf(x):
-    """A curve's point, inf where it has none (dict.get(i, inf))."""
-    return np.inf if np.isnan(x) else x
+def switching_top(stages, j):
+    """_Integrator.mvc over the stages' polygons: the top sdot^2 of gridpoint j's, -inf if empty."""
+    _, verts, counts, _ = stages
+    return _bounding_box(verts[j], counts[j])[3] if counts[j] else -np.inf

@@ -170,3 +170,36 @@ def forward_pass(rows, deltas, K, x_start, alpha_low, alpha_high):
         clipped = abs(u[i] - u_max) > 1e-9 * max(1.0, abs(u_max)) or abs(u_max - cap) <= 1e-9 * max(1.0, abs(cap))
         alpha[i] = _split_at(rows[i], delta, x[i], u[i], alpha_low, alpha_high) if clipped else alpha_max
     return x, u, alpha, -1
+
+
+@njit(cache=True, error_model="numpy")
+def switching_bound(stages, i, x, side):
+    """_Integrator.bound over split stages ``stages`` = (rows, deltas, alpha_low, alpha_high, tops,
+    x_max, bisections, ladder): SplitStage.u_bounds(x)'s sddot_max (side > 0) or sddot_min at
+    gridpoint i and sdot^2 x >= 0, NaN if none."""
+    rows, deltas, alpha_low, alpha_high = stages[0], stages[1], stages[2], stages[3]
+    found, u_min, u_max, _, _ = _u_bounds(rows[i], deltas[i], x, -np.inf, np.inf, alpha_low, alpha_high)
+    if not found:
+        return np.nan
+    return u_max if side > 0 else u_min
+
+
+@njit(cache=True, error_model="numpy")
+def switching_top(stages, j):
+    """_Integrator.mvc over split stages: SplitStage.max_x of gridpoint j, -inf if none;
+    remembered in ``tops`` (NaN: not yet asked)."""
+    rows, deltas, alpha_low, alpha_high, tops, x_max, bisections, ladder = stages
+    if np.isnan(tops[j]):
+        found, top = _max_x(rows[j], deltas[j], alpha_low, alpha_high, x_max, bisections, ladder)
+        tops[j] = top if found else -np.inf
+    return tops[j]
+
+
+@njit(cache=True, error_model="numpy")
+def splits_at(rows, deltas, x, u, alpha_low, alpha_high):
+    """SplitStage.split_at of each stage i < N at (max(x_i, 0), u_i): (N,), NaN where none
+    (switching's _alphas over the stages ``rows`` (N + 1, 8, n), x (N + 1,), u (N,))."""
+    alpha = np.empty(u.size)
+    for i in range(u.size):
+        alpha[i] = _split_at(rows[i], deltas[i], max(x[i], 0.0), u[i], alpha_low, alpha_high)
+    return alpha

@@ -31,7 +31,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 from pydrake.solvers import SolutionResult
 
-from cmms_drake import old, old_kernels, polygons, simplex, split_passes
+from cmms_drake import old, old_kernels, polygons, simplex, split_passes, switching_kernels
 
 #: sdot^2 above this (1/s^2) is treated as unbounded by the MVC search.
 MAX_X = 1e8
@@ -256,6 +256,21 @@ class SplitStages(_StageSequence):
         lost (-1: none), as :func:`~cmms_drake.reachability.reachability` over the stages' ``u_bounds``."""
         return split_passes.forward_pass(self.rows, self.deltas, K, float(x_start), *self.alpha_range)
 
+    def switching_meet(self, s, x_start, x_end):
+        """The switching integrator's first forward and backward curves until they cross, in
+        compiled code (:func:`~cmms_drake.switching_kernels.switching_meet` over the stages' own
+        questions, :func:`~cmms_drake.split_passes.switching_bound` and ``switching_top``)."""
+        tops = np.full(len(self), np.nan)  # each stage's MVC, found where a curve asks for it
+        stages = (self.rows, self.deltas, *self.alpha_range, tops, MAX_X, _BISECTIONS, self.LADDER)
+        return switching_kernels.switching_meet(split_passes.switching_bound, split_passes.switching_top, stages,
+                                                s, float(x_start), float(x_end))
+
+    def splits_at(self, x, u):
+        """``[self[i].split_at(max(x_i, 0), u_i) for i < N]`` as an array (N,), NaN where None, in
+        compiled code, without making the stage objects (x (N + 1,) and u (N,), 1/s^2)."""
+        return split_passes.splits_at(self.rows, self.deltas, np.asarray(x, dtype=float), np.asarray(u, dtype=float),
+                                      *self.alpha_range)
+
 
 class SimplexStage(SplitStage):
     """A stage of OLD over the simplex of K load shares (paper Sec. 4's remark for n arms):
@@ -423,9 +438,10 @@ class PolygonStages(_StageSequence):
 
     def switching_meet(self, s, x_start, x_end):
         """The switching integrator's first forward and backward curves until they cross, in
-        compiled code (:func:`~cmms_drake.polygons.switching_meet`)."""
-        return polygons.switching_meet(self.lines, self.vertices, self.counts, self.deltas, s, float(x_start),
-                                       float(x_end))
+        compiled code (:func:`~cmms_drake.switching_kernels.switching_meet`)."""
+        return switching_kernels.switching_meet(polygons.switching_bound, polygons.switching_top,
+                                                (self.lines, self.vertices, self.counts, self.deltas), s,
+                                                float(x_start), float(x_end))
 
     def u_bounds(self, i, x, sides=(-1, +1)):
         """``self[i].u_bounds(x)``, without making the stage object (the switching integrator's step)."""

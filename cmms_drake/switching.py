@@ -250,4 +250,6 @@ def _alphas(stages, x, u):
     """The split per stage at (x_i, u_i) for split stages (see :func:`stage_splits`), else None."""
     if getattr(stages, "split_free", False):
         return None  # (without making every stage to ask it)
+    if hasattr(stages, "splits_at"):  # the same questions in the sequence's compiled code
+        return stages.splits_at(x, u)
     return stage_splits([stage.split_at(max(xi, 0.0), ui) for stage, xi, ui in zip(stages, x, u)])

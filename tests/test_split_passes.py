@@ -1,14 +1,15 @@
-"""The compiled passes over split stages (cmms_drake.split_passes) against the passes over each
-SplitStage, bit for bit."""
+"""The compiled passes and switching curves over split stages (cmms_drake.split_passes,
+cmms_drake.switching_kernels) against the same steps over each SplitStage, bit for bit."""
 
 import numpy as np
 import pytest
 
 from cmms_drake import CmmsProblem, paper_scenario
-from cmms_drake.errors import InfeasibleError
+from cmms_drake.errors import CmmsError, InfeasibleError
 from cmms_drake.planning import build_stages
 from cmms_drake.reachability import reachability
 from cmms_drake.stages import SplitStage, SplitStages
+from cmms_drake.switching import switching_integration
 
 SYSTEMS = {
     "5.1": {},
@@ -47,6 +48,27 @@ def test_compiled_passes_equal_the_passes_over_each_stage(problem, method, alpha
         np.testing.assert_array_equal(fast.alpha, slow.alpha)
         planned += 1
     assert planned >= 2
+
+
+def _switched(stages, grid, x_start, x_end):
+    try:
+        profile, switches, steps = switching_integration(stages, grid, x_start, x_end)
+    except CmmsError as error:
+        return str(error)
+    return profile.x.tobytes(), profile.u.tobytes(), profile.alpha.tobytes(), switches.tobytes(), steps
+
+
+@pytest.mark.parametrize("method, alpha", [("old", None), ("fixed", 0.3)])
+@pytest.mark.parametrize("N", [20, 61, 200])
+def test_compiled_switching_curves_equal_the_steps_over_each_stage(problem, method, alpha, N):
+    """The switching integrator's curves and splits in SplitStages' compiled code against its
+    Python steps over the same stages one at a time: the same steps, splits and failures."""
+    grid = np.linspace(0.0, 1.0, N)
+    stages = build_stages(problem, method, grid, "collocation", alpha)
+    outcomes = [[_switched(staged, grid, x_start, x_end) for staged in (stages, list(stages))]
+                for x_start, x_end in ((0.0, 0.0), (0.5, 0.0), (0.2, 0.3), (0.0, 50.0))]
+    assert all(fast == slow for fast, slow in outcomes)
+    assert sum(not isinstance(fast, str) for fast, _ in outcomes) >= 2
 
 
 def test_stages_of_fewer_rows_are_padded_with_rows_that_hold_everywhere(problem):
