@@ -249,7 +249,7 @@ def circuits(rows):
     m, count, rank = rows.G.shape
     support, index, members, drops, starts = _subsets(count, rank)
     scale = _unit_rows(rows)
-    by_row = lambda values: np.ascontiguousarray(np.moveaxis(values, 0, -1))  # (the points last)
+    by_row = lambda values: np.ascontiguousarray(values.transpose(*range(1, values.ndim), 0))  # (the points last)
     minors = _minors(by_row(rows.G * scale[:, :, None]), members, drops, starts)[starts[rank]:]  # (T_r, m)
     complete = np.abs(minors).max(axis=0) > MINOR_TOLERANCE  # (rows == r: the one minor, det G)
     sums = _circuit_terms(minors, index, support, *(by_row(values) for values in (

@@ -28,6 +28,7 @@ import threading
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces_
@@ -495,20 +496,35 @@ class SymbolicCoefficients:
 
     def object_terms(self, R, V1, V2):
         """H, c_v, c_g (each (m, 6)) of the free object from its orientation R (m, 3, 3) and its
-        velocity's s-derivatives V1, V2 (m, 6: [w; v] in the world).
-
-        In O: w_O = R^T w, h = I_O w_O; in the world: I_W w = R h and w x I_W w = R (w_O x h).
-        """
-        w_O = R.transpose(0, 2, 1) @ np.stack([V1[:, :3], V2[:, :3]], axis=2)  # (m, 3, 2)
-        h = self._inertia @ w_O
-        w, Iw = w_O[:, :, 0], h[:, :, 0]
-        gyroscopic = np.stack([w[:, 1] * Iw[:, 2] - w[:, 2] * Iw[:, 1],
-                               w[:, 2] * Iw[:, 0] - w[:, 0] * Iw[:, 2],
-                               w[:, 0] * Iw[:, 1] - w[:, 1] * Iw[:, 0]], axis=1)
-        h[:, :, 1] += gyroscopic
-        moments = R @ h  # (m, 3, 2): I_W w' and I_W w'' + w' x I_W w'
+        velocity's s-derivatives V1, V2 (m, 6: [w; v] in the world) (:func:`_object_moments`)."""
+        R, V1, V2 = (np.ascontiguousarray(x, dtype=float) for x in (R, V1, V2))
+        moments = _object_moments(R, V1, V2, self._inertia)
         H = np.concatenate([moments[:, :, 0], self._mass * V1[:, 3:]], axis=1)
         c_v = np.concatenate([moments[:, :, 1], self._mass * V2[:, 3:]], axis=1)
         c_g = np.zeros_like(H)
         c_g[:, 3:] = -self._mass * self._gravity
         return H, c_v, c_g
+
+
+@njit(cache=True, error_model="numpy")
+def _object_moments(R, V1, V2, inertia):
+    """The object's moments (m, 3, 2) I_W w' and I_W w'' + w' x I_W w' at m points, from its
+    orientations R (m, 3, 3), V1, V2 (m, 6: [w; v] in the world, their s-derivatives) and its
+    inertia I_O (3, 3) about its centre of mass: in O, w_O = R^T w and h = I_O w_O; in the world,
+    I_W w = R h and w x I_W w = R (w_O x h). (Compiled: numpy's matrix products of 3 x 3 stacks
+    cost 30 ns a matrix, the most of a plan's internal-force check at its samples.)"""
+    moments, w, h = np.empty((R.shape[0], 3, 2)), np.empty((3, 2)), np.empty((3, 2))
+    for k in range(R.shape[0]):
+        for i in range(3):
+            w[i, 0] = R[k, 0, i] * V1[k, 0] + R[k, 1, i] * V1[k, 1] + R[k, 2, i] * V1[k, 2]
+            w[i, 1] = R[k, 0, i] * V2[k, 0] + R[k, 1, i] * V2[k, 1] + R[k, 2, i] * V2[k, 2]
+        for i in range(3):
+            for c in range(2):
+                h[i, c] = inertia[i, 0] * w[0, c] + inertia[i, 1] * w[1, c] + inertia[i, 2] * w[2, c]
+        h[0, 1] += w[1, 0] * h[2, 0] - w[2, 0] * h[1, 0]  # w' x I w', in O
+        h[1, 1] += w[2, 0] * h[0, 0] - w[0, 0] * h[2, 0]
+        h[2, 1] += w[0, 0] * h[1, 0] - w[1, 0] * h[0, 0]
+        for i in range(3):
+            for c in range(2):
+                moments[k, i, c] = R[k, i, 0] * h[0, c] + R[k, i, 1] * h[1, c] + R[k, i, 2] * h[2, c]
+    return moments
