@@ -7,10 +7,10 @@ interpolation between far vertices, so it is as exact as the lines. Sets start a
 |u| <= :data:`U_BOX`, 0 <= x <= ``x_max`` and are cut by half-planes one at a time
 (:func:`polygons`); a planning stage with interpolation is a gridpoint's polygon cut by the next
 gridpoint's, sheared by x' = x + 2 delta u (:func:`stage_polygons`). TOPP-RA's two passes
-(:func:`backward_pass`, :func:`forward_pass`) run over the stages' polygons here, and the
-switching integrator's first curves (:mod:`cmms_drake.switching_kernels`) over their
-:func:`switching_bound` and :func:`switching_top`, as their Python loops over the stages one at
-a time do (the tests hold them bit for bit).
+(:func:`backward_pass`, :func:`forward_pass`) and the switching integrator's first curves
+(:func:`switching_meet`, made by :mod:`cmms_drake.switching_kernels` of the polygons'
+:func:`switching_bound` and :func:`switching_top`) run over the stages' polygons here, as their
+Python loops over the stages one at a time do (the tests hold them bit for bit).
 
 The kernels are compiled with numba (``cache=True``: the first use after an install compiles
 them, in seconds, and later processes load them from the cache).
@@ -18,6 +18,8 @@ them, in seconds, and later processes load them from the cache).
 
 import numpy as np
 from numba import njit
+
+from cmms_drake import switching_kernels
 
 #: |sddot| (1/s^2) of the box every polygon starts from: a bound there means "unbounded".
 U_BOX = 1e12
@@ -399,3 +401,14 @@ def switching_top(stages, j):
     """_Integrator.mvc over the stages' polygons: the top sdot^2 of gridpoint j's, -inf if empty."""
     _, verts, counts, _ = stages
     return _bounding_box(verts[j], counts[j])[3] if counts[j] else -np.inf
+
+
+_switching_meet = switching_kernels.switching_meet_of(switching_bound, switching_top)
+
+
+@njit(cache=True, error_model="numpy")
+def switching_meet(lines, verts, counts, deltas, s, x_start, x_end):
+    """The switching integrator's first curves over the stages' polygons
+    (:func:`~cmms_drake.switching_kernels.switching_meet_of` :func:`switching_bound` and
+    :func:`switching_top`; see there for what it returns)."""
+    return _switching_meet((lines, verts, counts, deltas), s, x_start, x_end)

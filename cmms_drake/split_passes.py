@@ -1,11 +1,14 @@
-"""TOPP-RA's two passes over the stages of a load split (OLD, or a fixed split), compiled.
+"""TOPP-RA's two passes and the switching integrator's curves over the stages of a load split
+(OLD, or a fixed split), compiled.
 
 Each function here is the compiled twin of one question of
 :class:`~cmms_drake.stages.SplitStage` (its ``u_bounds``, ``x_range``, ``max_x``, ``split_at``),
 written in the same order of floating-point operations over the same kernels
 (:mod:`cmms_drake.old_kernels`), so that :func:`backward_pass` and :func:`forward_pass` give
 bit for bit what :func:`cmms_drake.reachability.reachability` gives over the stages one at a
-time, without a Python call per question (about 430 of them a plan).
+time, without a Python call per question (about 430 of them a plan), and :func:`switching_meet`
+(made by :mod:`cmms_drake.switching_kernels`) and :func:`splits_at` what
+:func:`cmms_drake.switching.switching_integration` asks of them (about 330).
 
 A stage is its rows (8, n): a0, a1, p0, p1, q0, q1, lower, upper of
 :class:`~cmms_drake.old.StageRows`, stages of fewer rows padded with free rows (all
@@ -15,7 +18,7 @@ coefficients 0, limits -inf and inf), which every kernel passes over.
 import numpy as np
 from numba import njit
 
-from cmms_drake import old_kernels
+from cmms_drake import old_kernels, switching_kernels
 
 
 @njit(cache=True, error_model="numpy")
@@ -193,6 +196,20 @@ def switching_top(stages, j):
         found, top = _max_x(rows[j], deltas[j], alpha_low, alpha_high, x_max, bisections, ladder)
         tops[j] = top if found else -np.inf
     return tops[j]
+
+
+_switching_meet = switching_kernels.switching_meet_of(switching_bound, switching_top)
+
+
+@njit(cache=True, error_model="numpy")
+def switching_meet(rows, deltas, alpha_low, alpha_high, x_max, bisections, ladder, s, x_start, x_end):
+    """The switching integrator's first curves over split stages
+    (:func:`~cmms_drake.switching_kernels.switching_meet_of` :func:`switching_bound` and
+    :func:`switching_top`, each stage's MVC found where a curve asks for it; see there for what
+    it returns)."""
+    tops = np.full(rows.shape[0], np.nan)
+    stages = (rows, deltas, alpha_low, alpha_high, tops, x_max, bisections, ladder)
+    return _switching_meet(stages, s, x_start, x_end)
 
 
 @njit(cache=True, error_model="numpy")

@@ -11,8 +11,9 @@ below):
 * ``max_x()``: the maximum-velocity curve (MVC) at s_i, as sdot^2.
 
 A sequence of stages may also answer TOPP-RA's two passes over all its stages at once
-(``backward_pass``, ``forward_pass``: :class:`PolygonStages` and :class:`SplitStages`, compiled);
-the integrator uses them where they exist.
+(``backward_pass``, ``forward_pass``) and the switching integrator's first curves
+(``switching_meet``): :class:`PolygonStages` and :class:`SplitStages`, compiled; the integrators
+use them where they exist.
 
 :class:`LppStage` answers with the linear program of Sec. 3.3 (torques and
 wrenches stay decision variables); :class:`PolygonStage` gives the same answers from the
@@ -31,7 +32,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 from pydrake.solvers import SolutionResult
 
-from cmms_drake import old, old_kernels, polygons, simplex, split_passes, switching_kernels
+from cmms_drake import old, old_kernels, polygons, simplex, split_passes
 
 #: sdot^2 above this (1/s^2) is treated as unbounded by the MVC search.
 MAX_X = 1e8
@@ -217,8 +218,9 @@ class SplitStage:
 
 class SplitStages(_StageSequence):
     """The :class:`SplitStage` of each gridpoint, held as arrays: a stage object is made when it
-    is asked for, and TOPP-RA's passes run over all stages in compiled code
-    (:mod:`cmms_drake.split_passes`: the stages' own questions, compiled).
+    is asked for, and TOPP-RA's passes, the switching integrator's curves and its splits run over
+    all stages in compiled code (:mod:`cmms_drake.split_passes`: the stages' own questions,
+    compiled).
 
     Args:
         staged: the rows of stages 0 .. N - 1, a :class:`~cmms_drake.old.StageRows` of (N, n) arrays.
@@ -258,12 +260,9 @@ class SplitStages(_StageSequence):
 
     def switching_meet(self, s, x_start, x_end):
         """The switching integrator's first forward and backward curves until they cross, in
-        compiled code (:func:`~cmms_drake.switching_kernels.switching_meet` over the stages' own
-        questions, :func:`~cmms_drake.split_passes.switching_bound` and ``switching_top``)."""
-        tops = np.full(len(self), np.nan)  # each stage's MVC, found where a curve asks for it
-        stages = (self.rows, self.deltas, *self.alpha_range, tops, MAX_X, _BISECTIONS, self.LADDER)
-        return switching_kernels.switching_meet(split_passes.switching_bound, split_passes.switching_top, stages,
-                                                s, float(x_start), float(x_end))
+        compiled code (:func:`~cmms_drake.split_passes.switching_meet`)."""
+        return split_passes.switching_meet(self.rows, self.deltas, *self.alpha_range, MAX_X, _BISECTIONS, self.LADDER,
+                                           s, float(x_start), float(x_end))
 
     def splits_at(self, x, u):
         """``[self[i].split_at(max(x_i, 0), u_i) for i < N]`` as an array (N,), NaN where None, in
@@ -438,10 +437,9 @@ class PolygonStages(_StageSequence):
 
     def switching_meet(self, s, x_start, x_end):
         """The switching integrator's first forward and backward curves until they cross, in
-        compiled code (:func:`~cmms_drake.switching_kernels.switching_meet`)."""
-        return switching_kernels.switching_meet(polygons.switching_bound, polygons.switching_top,
-                                                (self.lines, self.vertices, self.counts, self.deltas), s,
-                                                float(x_start), float(x_end))
+        compiled code (:func:`~cmms_drake.polygons.switching_meet`)."""
+        return polygons.switching_meet(self.lines, self.vertices, self.counts, self.deltas, s, float(x_start),
+                                       float(x_end))
 
     def u_bounds(self, i, x, sides=(-1, +1)):
         """``self[i].u_bounds(x)``, without making the stage object (the switching integrator's step)."""
