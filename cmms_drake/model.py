@@ -290,8 +290,32 @@ def system_joint_limits(system, arm_limits):
                                    (acceleration, "acceleration_limits", limits.acceleration)):
             value = getattr(arm, kind)
             stacked.append(np.array(own) if isinstance(value, str) else _override(value, n, label, kind))
-    return JointLimits(np.concatenate(effort), np.concatenate(velocity), np.concatenate(acceleration),
-                       tuple(names))
+    limits = JointLimits(np.concatenate(effort), np.concatenate(velocity), np.concatenate(acceleration),
+                         tuple(names))
+    _check_resolvable(limits)
+    return limits
+
+
+#: The least torque limit the planner keeps, as a share of the system's largest finite one: a
+#: plan's torques are resolved relative to the largest ones (its wrench trajectory is linear
+#: between samples; its stages and checks have tolerances of their terms' size), so a joint
+#: limited far below the others is passed by far between samples (measured on the paper's
+#: pair: by 0.4% at a share of 3e-7, 26 times at 1e-7, 38 times at 1e-8; at 1e-5 and above as by
+#: any joint, at most 1e-3 on ten gridpoints).
+MIN_TORQUE_SHARE = 1e-5
+
+
+def _check_resolvable(limits):
+    """Refuse a finite torque limit below :data:`MIN_TORQUE_SHARE` of the largest, naming the joint."""
+    effort = np.where(np.isfinite(limits.effort), limits.effort, np.nan)
+    if np.all(np.isnan(effort)):
+        return
+    j, largest = int(np.nanargmin(effort)), float(np.nanmax(effort))
+    if effort[j] < MIN_TORQUE_SHARE * largest:
+        raise CmmsError(f"the torque limit of {limits.names[j]} is {effort[j]:.3g} N m, less than "
+                        f"{MIN_TORQUE_SHARE:g} of the largest ({largest:.6g} N m): plans resolve torques relative "
+                        "to the largest limit, and would pass this one between their samples; give that joint a "
+                        f"limit of at least {MIN_TORQUE_SHARE * largest:.3g} N m (or None: unbounded)")
 
 
 def _override(value, n, label, kind):

@@ -97,3 +97,21 @@ def test_a_path_too_long_to_traverse_says_so(factor, message):
 
     with pytest.raises(CmmsError, match=message):
         plan(paper_scenario("5.1"), path=Long(), num_gridpoints=13)
+
+
+@pytest.mark.parametrize("limit", [5e-324, 1e-7, 3e-7])
+def test_a_torque_limit_far_below_the_others_is_refused_naming_the_joint(limit):
+    """A joint limited below MIN_TORQUE_SHARE of the largest limit was planned and passed by far
+    between samples (5e-324 N m: infinitely; 1e-7: 26 times; 3e-7: by 0.4%)."""
+    limits = ((100.0, 80.0, limit), (100.0, 80.0, 50.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(CmmsError, match=r"torque limit of arm 1 joint 3 is .* N m, less than 1e-05 of the "
+                                             r"largest \(100 N m\).* at least 0\.001 N m"):
+            plan(paper_scenario("5.2", torque_limits=limits), "lpp", num_gridpoints=20)
+
+
+def test_a_torque_limit_at_the_least_share_is_kept():
+    limits = ((100.0, 80.0, 1e-3), (100.0, 80.0, 50.0))
+    result = plan(paper_scenario("5.1", torque_limits=limits), "lpp", num_gridpoints=10)
+    assert check_plan(result, 10).torque_ratio <= 1.0 + 1e-2
