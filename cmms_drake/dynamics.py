@@ -346,21 +346,33 @@ class PathDynamics:
         """The remembered series at ``s``: evaluated for ``s`` itself, or ahead for all its
         points; None if neither."""
         known = self._memo.get(s.tobytes())
-        for ahead in self._ahead if known is None else ():
+        if known is None:
+            found = self._ahead_points(s)
+            if found is not None:
+                known = self._memo[s.tobytes()] = found[0].take(found[1])
+        return known
+
+    def _ahead_points(self, s):
+        """(a series evaluated ahead, the index (m,) of each of ``s`` in it), or None."""
+        for ahead in self._ahead:
             index = np.minimum(np.searchsorted(ahead.s, s), ahead.s.size - 1)
             if np.array_equal(ahead.s[index], s):
-                known = self._memo[s.tobytes()] = ahead.take(index)
-                break
-        return known
+                return ahead, index
+        return None
 
     def joint_motion(self, s):
         """q, q' and q'' of the joint path at the values of ``s`` (m,), each (m, n): those of the
-        coefficients remembered for ``s`` (:meth:`remembered`), else the joint path's alone
-        (cheaper than :meth:`evaluate_many`)."""
+        coefficients remembered for ``s`` or evaluated ahead (:meth:`remembered`), else the joint
+        path's alone (cheaper than :meth:`evaluate_many`)."""
         s = check_path_parameters(np.atleast_1d(s))
         with self.lock:
-            known = None if self._memo is None else self._known(s)
-            joints = known if known is not None else self.joint_path.evaluate_many(s)
+            known = None if self._memo is None else self._memo.get(s.tobytes())
+            if known is not None:
+                return known.q, known.dq, known.ddq
+            found = None if self._memo is None else self._ahead_points(s)
+            if found is not None:  # (three fields of the series, not a series of them all)
+                return tuple(getattr(found[0], name)[found[1]] for name in ("q", "dq", "ddq"))
+            joints = self.joint_path.evaluate_many(s)
         return joints.q, joints.dq, joints.ddq
 
     def object_terms(self, s):

@@ -116,7 +116,8 @@ def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, 
             both ends; densely in stages whose joint path bends within them,
             and at both ends and the middle of those whose samples come within
             half the tolerance of it, or 3e-3 where that is wider, where a peak
-            between them could pass it);
+            between them could pass it; the joint speeds and accelerations so in
+            every stage);
             stages beyond the tolerance are halved and the path is planned
             again. None skips the check. The plan's wrench trajectory is linear
             between its samples (ten a stage, more where the torques turn fast or
@@ -362,10 +363,13 @@ def _bent_stages(result):
 def _excess_between(result, near, names):
     """The :class:`_Excess` between a plan's checked samples, or None where nothing needs a
     look: the stages that bend (:func:`_bent_stages`) at :data:`DENSE_INTERVALS` samples a median
-    stage duration, and those of ``near`` (whose checked samples came near the tolerance:
+    stage duration, those of ``near`` (whose checked samples came near the tolerance:
     :data:`NEAR_SHARE`, :data:`NEAR_BAND`) at their ends and middle in s, the middle raised to
     the parabola's top: a peak off the samples, as next to the end of a switching stage, which
-    plan() checks at both ends only."""
+    plan() checks at both ends only; and, where joints have speed or acceleration limits, every
+    other stage's joint speeds and accelerations the same way (cheap, without the wrenches: a
+    profile that follows a speed limit's MVC meets it at both ends of a stage and passes it
+    between them, by 2% on a coarse grid)."""
     bent, parts = _bent_stages(result), []
     if bent.size:
         durations = np.diff(result.times)
@@ -374,14 +378,17 @@ def _excess_between(result, near, names):
         near = np.setdiff1d(near, bent)
     if near.size:
         parts.append(_peak_samples(result, near, 2, "path"))
+    if result.problem.kinematic_limits.bounded:
+        rest = np.setdiff1d(np.arange(result.sddot.size), np.concatenate([bent, near]))
+        parts.append(_peak_samples(result, rest, 2, "path", torques=False))
     return _Excess(*(np.concatenate(values) for values in zip(*parts)), names) if parts else None
 
 
-def _peak_samples(result, stages, count, along):
+def _peak_samples(result, stages, count, along, torques=True):
     """:meth:`Plan.limit_ratios` of ``stages`` at ``count`` uniform intervals each (ends
-    included; along "time" or "path"), each local maximum raised to the peak between its
-    neighbours (:func:`_peaks`)."""
-    s, ratios, joints, stage = result.limit_ratios(np.linspace(0.0, 1.0, count + 1), stages, along)
+    included; along "time" or "path"; ``torques`` as there), each local maximum raised to the
+    peak between its neighbours (:func:`_peaks`)."""
+    s, ratios, joints, stage = result.limit_ratios(np.linspace(0.0, 1.0, count + 1), stages, along, torques)
     return s, _peaks(ratios.reshape(stages.size, count + 1, 3)).reshape(-1, 3), joints, stage
 
 

@@ -168,7 +168,7 @@ class Plan:
         sdot = np.where(fraction == 1.0, self.sdot[stage + 1], sdot)
         return s, sdot, u, stage
 
-    def limit_ratios(self, fractions, stages=None, along="time"):
+    def limit_ratios(self, fractions, stages=None, along="time", torques=True):
         """The least ratios to each kind of limit at ``fractions`` (F,) of every stage's duration
         (``along="path"``: of its length in s).
 
@@ -181,6 +181,8 @@ class Plan:
         Args:
             fractions: where in each stage, (F,), 0 its start and 1 its end.
             stages: which stages (default: all N).
+            torques: False leaves the torque column 0 (the joint speeds and accelerations
+                alone, without a search over the wrenches: much cheaper).
 
         Returns:
             s (M,), ratios (M, 3), the worst joint of each (M, 3: its index in the stacked
@@ -192,7 +194,7 @@ class Plan:
         if not fractions.size or not stages.size:
             return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3), dtype=int), np.zeros(0, dtype=int)
         with self.problem.lock:
-            return self._limit_ratios(fractions, stages, along)
+            return self._limit_ratios(fractions, stages, along, bool(torques))
 
     def _checked_stages(self, stages):
         """``stages`` as stage indices (k,) of this plan (default: all N), or the package's error."""
@@ -206,17 +208,19 @@ class Plan:
                             f"got {plain(stages)}")
         return values.astype(int)
 
-    def _limit_ratios(self, fractions, stages, along):
+    def _limit_ratios(self, fractions, stages, along, torques):
         stage, fraction = np.repeat(stages, fractions.size), np.tile(fractions, stages.size)
         s, sdot, u, stage = self._path_samples(stage, fraction) if along == "path" else \
             self._stage_samples(stage, fraction)[1:]
         ratios, joints = np.zeros((s.size, 3)), np.zeros((s.size, 3), dtype=int)
         points, index = np.unique(s, return_inverse=True)  # a stage's end is the next one's start
-        unique = self.problem.dynamics.evaluate_many(points)
-        ratios[:, 0], joints[:, 0] = self._torque_ratios(unique, index, sdot, u, stage)
+        if torques:
+            unique = self.problem.dynamics.evaluate_many(points)
+            ratios[:, 0], joints[:, 0] = self._torque_ratios(unique, index, sdot, u, stage)
         if self.problem.kinematic_limits.bounded:
             limits = self.problem.kinematic_limits
-            for kind, excess in enumerate(kinematic_ratios(unique.dq[index], unique.ddq[index], sdot, u, limits), 1):
+            dq, ddq = (unique.dq, unique.ddq) if torques else self.problem.dynamics.joint_motion(points)[1:]
+            for kind, excess in enumerate(kinematic_ratios(dq[index], ddq[index], sdot, u, limits), 1):
                 joints[:, kind] = np.argmax(excess, axis=1)
                 ratios[:, kind] = excess[np.arange(s.size), joints[:, kind]]
         return s, ratios, joints, stage

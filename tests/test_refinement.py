@@ -104,6 +104,18 @@ def test_a_switching_stage_whose_ends_near_the_tolerance_is_checked_inside():
     assert result.torque_ratio >= ratios[:, 0].max() - 1e-6  # the plan reports the peak it has
 
 
+def test_joint_speeds_are_checked_inside_every_stage():
+    # Found by the property test: the profile follows arm 1 joint 1's speed limit (0.2 rad/s)
+    # along its MVC, meets it at both ends of a switching stage and passes it between them by
+    # 1.9%, where the ends' ratios (1.0) came nowhere near the tolerance.
+    scenario = paper_scenario("5.3", velocity_limits=[[0.2, 15.1, 15.1], [15.1, 9.2569, 15.1]],
+                              grasp_separation=0.6681009785340969, object_thickness=2.5)
+    result = plan(scenario, "lpp", "switching", 22)
+    _, ratios, _, _ = result.limit_ratios(np.linspace(0.0, 1.0, 201), along="path", torques=False)
+    assert ratios[:, 1].max() <= 1.01
+    assert result.velocity_ratio >= ratios[:, 1].max() - 1e-4  # the plan reports the peak it has
+
+
 def test_a_small_tolerance_checks_inside_the_stages_near_it_too():
     # Found in review: at torque_tolerance 1e-3 a switching stage whose ends and middle are
     # 1.0002, 1.0015 and 0.9998 (its ratio rises 1.5e-3 above its ends) was never looked inside
