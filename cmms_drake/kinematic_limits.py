@@ -56,8 +56,9 @@ def kinematic_rows(coefficients, limits):
 
 def kinematic_ratios(dq, ddq, sdot, sddot, limits):
     """|qdot| / v and |qddot| / a of a motion at m samples: two arrays of shape (m, n) (0 where
-    unbounded), from q' and q'' (m, n) and sdot, sddot (m,)."""
+    unbounded; inf where a ratio passes floating point), from q' and q'' (m, n) and sdot, sddot (m,)."""
     sdot, sddot = np.asarray(sdot)[:, None], np.asarray(sddot)[:, None]
-    velocity = np.abs(dq * sdot) / limits.velocity
-    acceleration = np.abs(dq * sddot + ddq * sdot ** 2) / limits.acceleration
+    with np.errstate(over="ignore"):
+        velocity = np.abs(dq * sdot) / limits.velocity
+        acceleration = np.abs(dq * sddot + ddq * sdot ** 2) / limits.acceleration
     return velocity, acceleration

@@ -244,7 +244,7 @@ def _quadratic_roots(A, B, C):
 
     Where A vanishes against B and C the one root -C / B comes out twice.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # (B * B past floating point: inf and C / q)
         root = np.sqrt(B * B - 4.0 * A * C)  # NaN where the roots are complex
         q = -0.5 * (B + np.copysign(root, B))
         linear = np.abs(A) <= LINEAR_TOLERANCE * (np.abs(B) + np.abs(C))
