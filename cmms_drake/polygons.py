@@ -9,7 +9,7 @@ interpolation between far vertices, so it is as exact as the lines. Sets start a
 gridpoint's, sheared by x' = x + 2 delta u (:func:`stage_polygons`). TOPP-RA's two passes
 (:func:`backward_pass`, :func:`forward_pass`) and the switching integrator's first curves
 (:func:`switching_meet`, made by :mod:`cmms_drake.switching_kernels` of the polygons'
-:func:`switching_bound` and :func:`switching_top`) run over the stages' polygons here, as their
+:func:`switching_interval` and :func:`switching_top`) run over the stages' polygons here, as their
 Python loops over the stages one at a time do (the tests hold them bit for bit).
 
 The kernels are compiled with numba (``cache=True``: the first use after an install compiles
@@ -386,14 +386,12 @@ def reaching_interval(lines, verts, count, delta, x, low_next, high_next):
 # --- The switching integrator's questions of polygon stages (cmms_drake.switching_kernels) ---
 
 @njit(cache=True, error_model="numpy")
-def switching_bound(stages, i, x, side):
-    """_Integrator.bound over the stages' polygons ``stages`` = (lines, verts, counts, deltas):
-    sddot_max (side > 0) or sddot_min at gridpoint i and sdot^2 x >= 0, NaN if none."""
+def switching_interval(stages, i, x):
+    """_Integrator.u_bounds over the stages' polygons ``stages`` = (lines, verts, counts, deltas):
+    the least and largest sddot at gridpoint i and sdot^2 x >= 0, NaN and NaN if none."""
     lines, verts, counts, deltas = stages
     found, low, high = reaching_interval(lines[i], verts[i], counts[i], deltas[i], x, -np.inf, np.inf)
-    if not found:
-        return np.nan
-    return high if side > 0 else low
+    return (low, high) if found else (np.nan, np.nan)
 
 
 @njit(cache=True, error_model="numpy")
@@ -403,12 +401,12 @@ def switching_top(stages, j):
     return _bounding_box(verts[j], counts[j])[3] if counts[j] else -np.inf
 
 
-_switching_meet = switching_kernels.switching_meet_of(switching_bound, switching_top)
+_switching_meet = switching_kernels.switching_meet_of(switching_interval, switching_top)
 
 
 @njit(cache=True, error_model="numpy")
 def switching_meet(lines, verts, counts, deltas, s, x_start, x_end):
     """The switching integrator's first curves over the stages' polygons
-    (:func:`~cmms_drake.switching_kernels.switching_meet_of` :func:`switching_bound` and
+    (:func:`~cmms_drake.switching_kernels.switching_meet_of` :func:`switching_interval` and
     :func:`switching_top`; see there for what it returns)."""
     return _switching_meet((lines, verts, counts, deltas), s, x_start, x_end)

@@ -176,15 +176,13 @@ def forward_pass(rows, deltas, K, x_start, alpha_low, alpha_high):
 
 
 @njit(cache=True, error_model="numpy")
-def switching_bound(stages, i, x, side):
-    """_Integrator.bound over split stages ``stages`` = (rows, deltas, alpha_low, alpha_high, tops,
-    x_max, bisections, ladder): SplitStage.u_bounds(x)'s sddot_max (side > 0) or sddot_min at
-    gridpoint i and sdot^2 x >= 0, NaN if none."""
+def switching_interval(stages, i, x):
+    """_Integrator.u_bounds over split stages ``stages`` = (rows, deltas, alpha_low, alpha_high,
+    tops, x_max, bisections, ladder): SplitStage.u_bounds(x)'s least and largest sddot at
+    gridpoint i and sdot^2 x >= 0, NaN and NaN if none."""
     rows, deltas, alpha_low, alpha_high = stages[0], stages[1], stages[2], stages[3]
     found, u_min, u_max, _, _ = _u_bounds(rows[i], deltas[i], x, -np.inf, np.inf, alpha_low, alpha_high)
-    if not found:
-        return np.nan
-    return u_max if side > 0 else u_min
+    return (u_min, u_max) if found else (np.nan, np.nan)
 
 
 @njit(cache=True, error_model="numpy")
@@ -198,13 +196,13 @@ def switching_top(stages, j):
     return tops[j]
 
 
-_switching_meet = switching_kernels.switching_meet_of(switching_bound, switching_top)
+_switching_meet = switching_kernels.switching_meet_of(switching_interval, switching_top)
 
 
 @njit(cache=True, error_model="numpy")
 def switching_meet(rows, deltas, alpha_low, alpha_high, x_max, bisections, ladder, s, x_start, x_end):
     """The switching integrator's first curves over split stages
-    (:func:`~cmms_drake.switching_kernels.switching_meet_of` :func:`switching_bound` and
+    (:func:`~cmms_drake.switching_kernels.switching_meet_of` :func:`switching_interval` and
     :func:`switching_top`, each stage's MVC found where a curve asks for it; see there for what
     it returns)."""
     tops = np.full(rows.shape[0], np.nan)

@@ -6,15 +6,16 @@ asks about 3 bounds a gridpoint through the stage objects), for one kind of stag
 knows no planning method: the sequence's module gives its own compiled functions, each taking
 the sequence's arrays ``stages`` (a tuple) first:
 
-* ``bound(stages, i, x, side)``: ``_Integrator.bound``, the largest (side > 0) or least sddot
-  (1/s^2) at gridpoint i and sdot^2 = x >= 0 (1/s^2), any next range; NaN if x is not admissible;
+* ``interval(stages, i, x)``: ``_Integrator.u_bounds``, the least and largest sddot (1/s^2) at
+  gridpoint i and sdot^2 = x >= 0 (1/s^2), any next range, from one question; NaN and NaN if x is
+  not admissible;
 * ``top(stages, j)``: ``_Integrator.mvc``, the largest admissible sdot^2 at gridpoint j, -inf if
   none.
 
 The module calls what it gets from a cached kernel of array arguments of its own
 (``polygons.switching_meet``, ``split_passes.switching_meet``), which numba compiles at the
 first use after an install and loads from its cache after. The functions made here are compiled
-into that kernel and are not cached themselves. (They hold ``bound`` and ``top`` as constants:
+into that kernel and are not cached themselves. (They hold ``interval`` and ``top`` as constants:
 numba's cache cannot find a function again whose arguments are functions, and a function passed
 on through loops becomes a pointer that no cache keeps.) After changing this module, delete the
 ``__pycache__/*.nbi`` and ``*.nbc`` files of the modules that use it.
@@ -24,9 +25,9 @@ import numpy as np
 from numba import njit
 
 
-def switching_meet_of(bound, top):
-    """The compiled ``switching_meet(stages, s, x_start, x_end)`` of the stages that ``bound`` and
-    ``top`` (compiled functions, see the module's docstring) answer for: forward from the start
+def switching_meet_of(interval, top):
+    """The compiled ``switching_meet(stages, s, x_start, x_end)`` of the stages that ``interval``
+    and ``top`` (compiled functions, see the module's docstring) answer for: forward from the start
     and backward from the end until they cross.
 
     The function made takes the sequence's arrays ``stages`` (a tuple), the gridpoints s (N + 1,)
@@ -36,9 +37,16 @@ def switching_meet_of(bound, top):
     """
 
     @njit(error_model="numpy")
+    def bound(stages, i, x, side):
+        """_Integrator.bound: sddot_max (side > 0) or sddot_min at gridpoint i and sdot^2 x >= 0,
+        NaN if x is not admissible."""
+        low, high = interval(stages, i, x)
+        return high if side > 0 else low
+
+    @njit(error_model="numpy")
     def admits(stages, i, x, u):
         """_Integrator.admits: whether sddot u is admissible at gridpoint i and sdot^2 x."""
-        low, high = bound(stages, i, max(x, 0.0), -1), bound(stages, i, max(x, 0.0), 1)
+        low, high = interval(stages, i, max(x, 0.0))
         return not np.isnan(low) and low <= u <= high
 
     @njit(error_model="numpy")
