@@ -366,12 +366,13 @@ class PathDynamics:
         path's alone (cheaper than :meth:`evaluate_many`)."""
         s = check_path_parameters(np.atleast_1d(s))
         with self.lock:
-            known = None if self._memo is None else self._memo.get(s.tobytes())
-            if known is not None:
-                return known.q, known.dq, known.ddq
-            found = None if self._memo is None else self._ahead_points(s)
-            if found is not None:  # (three fields of the series, not a series of them all)
-                return tuple(getattr(found[0], name)[found[1]] for name in ("q", "dq", "ddq"))
+            if self._memo is not None:
+                known = self._memo.get(s.tobytes())
+                if known is not None:
+                    return known.q, known.dq, known.ddq
+                found = self._ahead_points(s)
+                if found is not None:  # (three fields of the series, not a series of them all)
+                    return tuple(getattr(found[0], name)[found[1]] for name in ("q", "dq", "ddq"))
             joints = self.joint_path.evaluate_many(s)
         return joints.q, joints.dq, joints.ddq
 
