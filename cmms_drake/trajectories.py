@@ -190,6 +190,8 @@ class Plan:
         """
         if along not in ("time", "path"):
             raise CmmsError(f"along must be 'time' or 'path', got {along!r}")
+        if not isinstance(torques, (bool, np.bool_)):
+            raise CmmsError(f"torques must be True or False, got {plain(torques)}")
         fractions, stages = _checked_fractions(fractions), self._checked_stages(stages)
         if not fractions.size or not stages.size:
             return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3), dtype=int), np.zeros(0, dtype=int)
