@@ -206,8 +206,8 @@ def test_limit_ratios_along_the_path_sample_the_middles_in_s():
 
 
 def test_limit_ratios_without_torques_give_the_same_joint_speeds_and_accelerations():
-    result = plan(paper_scenario("5.1", velocity_limits=np.full((2, 3), 2.0), acceleration_limits=np.full((2, 3), 30.0)),
-                  "lpp", num_gridpoints=30)
+    limits = dict(velocity_limits=np.full((2, 3), 2.0), acceleration_limits=np.full((2, 3), 30.0))
+    result = plan(paper_scenario("5.1", **limits), "lpp", num_gridpoints=30)
     _, both, _, _ = result.limit_ratios([0.0, 0.5, 1.0], along="path")
     s, kinematic, joints, _ = result.limit_ratios([0.0, 0.5, 1.0], along="path", torques=False)
     assert np.all(kinematic[:, 0] == 0.0) and both[:, 0].max() > 0.9
