@@ -10,7 +10,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from cmms_drake.dynamics import PathDynamics, check_speed, required_wrench
+from cmms_drake.dynamics import PathDynamics, check_speed
 from cmms_drake.errors import CmmsError, InfeasibleError, check_finite, plain
 from cmms_drake.lpp import LeastInternalProgram, LppProblem, TorqueRatioProgram
 from cmms_drake import circuits, old, simplex
@@ -126,10 +126,9 @@ class CmmsProblem:
         where the LP must tell (soft contact, too many circuits)."""
         if self.system.contact != "rigid" or self._internal_circuits is None:
             return None
-        terms = self.dynamics.object_terms(s)
-        m = terms.H.shape[0]
-        P = required_wrench(terms, check_finite("sdot", sdot, (m,)), check_finite("u", u, (m,)))
-        return circuits.wrenches_exist(self._internal_circuits, np.einsum("mij,mj->mi", terms.path_frame, P))
+        m = np.atleast_1d(s).shape[0]
+        P_path = self.dynamics.path_wrenches(s, check_finite("sdot", sdot, (m,)), check_finite("u", u, (m,)))
+        return circuits.wrenches_exist(self._internal_circuits, P_path)
 
     def lpp_half_planes(self, coefficients):
         """LPP's admissible set at each point of ``coefficients`` as half-planes (m, H, 3) in

@@ -144,8 +144,8 @@ def internal_rows(terms, K, internal_bounds):
     """The slab rows of the internal forces (12) alone (G in wrench coordinates, unreduced).
 
     Args:
-        terms: anything with the object terms H, c_v, c_g (m, 6) and path_frame (m, 6, 6) of m
-            points (:meth:`~cmms_drake.dynamics.PathDynamics.object_terms`).
+        terms: the object terms H, c_v, c_g (m, 6) and path_frame (m, 6, 6) of m points (a
+            :class:`~cmms_drake.dynamics.CoefficientSeries`).
         K: the number of arms.
         internal_bounds: (lower, upper) of Lambda_i F_i, each (K, 6).
     """

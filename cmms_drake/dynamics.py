@@ -165,6 +165,10 @@ class CoefficientSeries(Sequence):
     def take(self, index):
         """The series at the points ``index`` (k,) (repeats allowed)."""
         index = np.asarray(index, dtype=int)
+        steps = np.diff(index)
+        if index.size > 1 and index[0] >= 0 and steps[0] > 0 and np.all(steps == steps[0]):  # (a slice's copy is cheaper)
+            rows = slice(index[0], index[-1] + 1, steps[0])
+            return self._mapped(lambda values: values[rows].copy())
         return self._mapped(lambda values: values[index])
 
     def merged(self, others, order):
@@ -194,16 +198,6 @@ class CoefficientSeries(Sequence):
         values = {name: np.array([getattr(c, name) for c in coefficients]) for name in cls._FIELDS if name != "J"}
         J = tuple(np.array([c.J[k] for c in coefficients]) for k in range(len(slices)))
         return cls(slices, J=J, **values)
-
-
-class _ObjectTerms(NamedTuple):
-    """The object's part of a :class:`CoefficientSeries` (see :meth:`PathDynamics.object_terms`)."""
-
-    s: np.ndarray
-    H: np.ndarray
-    c_v: np.ndarray
-    c_g: np.ndarray
-    path_frame: np.ndarray
 
 
 def skew(r):
@@ -376,16 +370,19 @@ class PathDynamics:
             joints = self.joint_path.evaluate_many(s)
         return joints.q, joints.dq, joints.ddq
 
-    def object_terms(self, s):
-        """The object's terms of eq. (6) and eq. (8) alone at ``s`` (m,): a series with ``s``,
-        ``H``, ``c_v``, ``c_g`` (m, 6) and ``path_frame`` (m, 6, 6) (no joint path is needed:
-        cheaper than :meth:`evaluate_many` where the symbolic route has the object's inertia)."""
+    def path_wrenches(self, s, sdot, sddot):
+        """Lambda P (m, 6) of eq. (6) and (8): the wrench the object needs at the values of ``s``
+        (m,) moving at ``sdot`` (1/s) and ``sddot`` (1/s^2) (each (m,)), in its path frames (rows
+        f_t, f_n, f_b, m_t, m_n, m_b): what the internal-force limits bound. No joint path is
+        needed where the symbolic route has the object's inertia (one compiled pass, cheaper
+        than :meth:`evaluate_many`)."""
         s = check_path_parameters(np.atleast_1d(s))
         if self._symbolic is None:
-            return self.evaluate_many(s)
+            c = self.evaluate_many(s)
+            return np.einsum("mij,mj->mi", c.path_frame, required_wrench(c, sdot, sddot))
         points = self.pose_path.evaluate_many(s)
-        H, c_v, c_g = self._symbolic.object_terms(points.R, points.V, points.A)
-        return _ObjectTerms(s, H, c_v, c_g, wrench_frames(self.pose_path.path_frames(points)))
+        return self._symbolic.path_wrenches(points.R, points.V, points.A, self.pose_path.path_frames(points),
+                                            sdot, sddot)
 
     @contextlib.contextmanager
     def remembered(self):

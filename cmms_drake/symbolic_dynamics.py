@@ -505,6 +505,15 @@ class SymbolicCoefficients:
         c_g[:, 3:] = -self._mass * self._gravity
         return H, c_v, c_g
 
+    def path_wrenches(self, R, V1, V2, frames, sdot, sddot):
+        """Lambda P (m, 6), eq. (6) and (8): the wrench P = H sddot + c_v sdot^2 + c_g the
+        object needs at m points, in their path frames (rows f_t, f_n, f_b, m_t, m_n, m_b), from
+        its orientations R (m, 3, 3), V1, V2 as in :meth:`object_terms`, the path frames (m, 3,
+        3; rows e_t, e_n, e_b) and the motion sdot (1/s), sddot (1/s^2), each (m,) (one compiled
+        pass: what the internal-force check at a plan's samples asks, thousands of points)."""
+        R, V1, V2, frames, sdot, sddot = (np.ascontiguousarray(x, dtype=float) for x in (R, V1, V2, frames, sdot, sddot))
+        return _path_wrenches(R, V1, V2, frames, self._inertia, self._mass, self._gravity, sdot, sddot)
+
 
 @njit(cache=True, error_model="numpy")
 def _object_moments(R, V1, V2, inertia):
@@ -528,3 +537,21 @@ def _object_moments(R, V1, V2, inertia):
             for c in range(2):
                 moments[k, i, c] = R[k, i, 0] * h[0, c] + R[k, i, 1] * h[1, c] + R[k, i, 2] * h[2, c]
     return moments
+
+
+@njit(cache=True, error_model="numpy")
+def _path_wrenches(R, V1, V2, frames, inertia, mass, gravity, sdot, sddot):
+    """:meth:`SymbolicCoefficients.path_wrenches` (m, 6) with the object's inertia I_O (3, 3)
+    about its centre of mass, its mass (kg) and gravity (3,), m/s^2: P in the order of
+    operations of :func:`~cmms_drake.dynamics.required_wrench`."""
+    moments = _object_moments(R, V1, V2, inertia)
+    out, P = np.empty((R.shape[0], 6)), np.empty(6)
+    for k in range(R.shape[0]):
+        u, x = sddot[k], sdot[k] * sdot[k]
+        for i in range(3):
+            P[i] = moments[k, i, 0] * u + moments[k, i, 1] * x + 0.0
+            P[3 + i] = mass * V1[k, 3 + i] * u + mass * V2[k, 3 + i] * x + -mass * gravity[i]
+        for i in range(3):  # Lambda = [[0, E], [E, 0]], E the frame's rows: forces first
+            out[k, i] = frames[k, i, 0] * P[3] + frames[k, i, 1] * P[4] + frames[k, i, 2] * P[5]
+            out[k, 3 + i] = frames[k, i, 0] * P[0] + frames[k, i, 1] * P[1] + frames[k, i, 2] * P[2]
+    return out

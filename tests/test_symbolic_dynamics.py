@@ -14,6 +14,7 @@ from cmms_drake import (Arm, CarriedObject, CmmsError, CmmsProblem, CooperativeS
 from cmms_drake import symbolic_dynamics
 from cmms_drake.continuation import ContinuationJointPath
 from cmms_drake.symbolic_dynamics import SymbolicCoefficients, clear_cache
+from paths import TurningArc
 from threads import assert_threads_agree
 
 #: A spatial arm: revolute joints about z, y and y, a prismatic joint along x, revolute joints
@@ -158,6 +159,22 @@ def test_equal_to_path_dynamics_along_the_path(make):
         close(getattr(result, name), np.array([getattr(c, name) for c in expected]), name)
     for i in range(dynamics.system.num_arms):
         close(result.J[i], np.array([c.J[i] for c in expected]), f"J of arm {i + 1}")
+
+
+@pytest.mark.parametrize("make, path", [(lambda: paper_scenario("5.2"), None), (lambda: paper_scenario("5.2"), TurningArc(0.2)),
+                                        (three_planar_arms, None), (ur5_system, None)],
+                         ids=["5.2", "5.2 turning", "three arms", "UR5"])
+def test_path_wrenches_equal_the_plants(make, path):
+    # Lambda P of the compiled pass (Newton-Euler's terms) against the plant's mass matrix and
+    # bias at the same motions, point by point, on planar, turning and spatial paths.
+    compiled, numeric = CmmsProblem(make(), path).dynamics, CmmsProblem(make(), path).dynamics
+    numeric._symbolic = None
+    rng = np.random.default_rng(4)
+    s, sdot, sddot = rng.uniform(0.0, 1.0, 40), rng.uniform(0.0, 3.0, 40), rng.uniform(-20.0, 20.0, 40)
+    expected = numeric.path_wrenches(s, sdot, sddot)
+    close(compiled.path_wrenches(s, sdot, sddot), expected, "Lambda P")
+    if path is not None:  # the bar turns: moments about the plane's normal
+        assert np.abs(expected[:, 3:]).max() > 0.01
 
 
 def test_functions_are_cached_by_the_arm_structure(tmp_path):
