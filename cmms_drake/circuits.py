@@ -127,48 +127,52 @@ def wrench_rows(coefficients, torque_limits, internal_bounds=None):
     c = coefficients
     K = len(c.slices)
     limits = np.asarray(torque_limits, dtype=float)
-    m, n = c.a.shape
     torque = np.flatnonzero(np.isfinite(limits))
-    JT = np.zeros((m, n, 6 * K))  # tau = ... + JT F, F stacked (6 K)
-    for arm, rows in enumerate(c.slices):
-        JT[:, rows, 6 * arm:6 * arm + 6] = c.J[arm].transpose(0, 2, 1)
-    rows = _slabs(c, K, JT[:, torque], (c.a[:, torque], c.b[:, torque], c.g[:, torque]),
-                  -limits[torque], limits[torque], torque)
+    # each row weighs one arm's wrench F_i (eq. 5: a joint's column of J_i^T; eq. 12: a row of Lambda)
+    weights = np.concatenate([J.transpose(0, 2, 1) for J in c.J], axis=1)[:, torque]  # (m, rows, 6)
+    arms = np.repeat(np.arange(K), [part.stop - part.start for part in c.slices])[torque]
+    lower, upper, joints = -limits[torque], limits[torque], torque
     if internal_bounds is not None:
-        rows = SlabRows(*(np.concatenate(parts, axis=1 if k < 4 else 0) for k, parts in
-                          enumerate(zip(rows, internal_rows(c, K, internal_bounds)))))
-    return rows
+        low, high = (np.asarray(x, dtype=float).ravel() for x in internal_bounds)
+        keep = np.flatnonzero(np.isfinite(low) | np.isfinite(high))
+        weights = np.concatenate([weights, c.path_frame[:, keep % 6]], axis=1)
+        arms = np.concatenate([arms, keep // 6])
+        lower, upper, joints = (np.concatenate(parts) for parts in (
+            (lower, low[keep]), (upper, high[keep]), (joints, np.full(keep.size, -1))))
+    offset, u_coef, x_coef, G = _slab_terms(np.ascontiguousarray(weights), arms, K, *(
+        np.ascontiguousarray(values) for values in (c.a[:, torque], c.b[:, torque], c.g[:, torque], c.H, c.c_v, c.c_g)))
+    return SlabRows(offset, u_coef, x_coef, G, lower, upper, joints)
 
 
-def internal_rows(terms, K, internal_bounds):
-    """The slab rows of the internal forces (12) alone (G in wrench coordinates, unreduced).
+@njit(cache=True)
+def _slab_terms(weights, arms, num_arms, a, b, g, H, c_v, c_g):
+    """offset, u_coef, x_coef (m, rows) and G (m, rows, 6 (K - 1)) of the rows that weigh arm
+    ``arms[r]``'s wrench by ``weights`` (m, rows, 6), K = ``num_arms``; the first a.shape[1]
+    rows (the torques) add the arm terms a u + b x + g (each (m, that many)) of eq. (5).
 
-    Args:
-        terms: the object terms H, c_v, c_g (m, 6) and path_frame (m, 6, 6) of m points (a
-            :class:`~cmms_drake.dynamics.CoefficientSeries`).
-        K: the number of arms.
-        internal_bounds: (lower, upper) of Lambda_i F_i, each (K, 6).
-    """
-    low, high = (np.asarray(x, dtype=float).ravel() for x in internal_bounds)
-    keep = np.flatnonzero(np.isfinite(low) | np.isfinite(high))
-    m = terms.H.shape[0]
-    W = np.zeros((m, keep.size, 6 * K))  # row (arm i, component j) is row j of Lambda_i
-    for row, (arm, component) in enumerate(zip(*np.divmod(keep, 6))):
-        W[:, row, 6 * arm:6 * arm + 6] = terms.path_frame[:, component]
-    zero = np.zeros((m, keep.size))
-    return _slabs(terms, K, W, (zero, zero, zero), low[keep], high[keep], np.full(keep.size, -1))
-
-
-def _slabs(terms, K, W, arm_terms, lower, upper, joints):
-    """Rows W F + arm terms (u, x and constant parts, each (m, rows)) with F_i = P / K + z_i
-    (eq. 6 with B_i = I): W (m, rows, 6 K) are the rows' coefficients of F."""
-    shared = W[:, :, :6]
-    for arm in range(1, K):  # (as a sum over the arms' axis adds them, but without its strided reduction)
-        shared = shared + W[:, :, 6 * arm:6 * arm + 6]
-    shared = shared / K  # each row's coefficients of P
-    u_coef, x_coef, offset = (t + np.einsum("mrk,mk->mr", shared, P)
-                              for t, P in zip(arm_terms, (terms.H, terms.c_v, terms.c_g)))
-    return SlabRows(offset, u_coef, x_coef, W @ _internal_basis(K), lower, upper, joints)
+    With F_i = P / K + z_i (eq. 6, B_i = I) and P = H u + c_v x + c_g, a row's P part is its
+    weights / K, and its z part its weights in arm i's block of z, or minus them in every block
+    for the last arm (z_K = -sum z_i)."""
+    m, rows, torques = weights.shape[0], weights.shape[1], a.shape[1]
+    offset, u_coef, x_coef = np.empty((m, rows)), np.empty((m, rows)), np.empty((m, rows))
+    G = np.zeros((m, rows, 6 * (num_arms - 1)))
+    for point in range(m):
+        for r in range(rows):
+            su, sx, s0 = 0.0, 0.0, 0.0
+            for k in range(6):
+                share = weights[point, r, k] / num_arms
+                su += share * H[point, k]
+                sx += share * c_v[point, k]
+                s0 += share * c_g[point, k]
+            if r < torques:
+                su, sx, s0 = a[point, r] + su, b[point, r] + sx, g[point, r] + s0
+            u_coef[point, r], x_coef[point, r], offset[point, r] = su, sx, s0
+            last = arms[r] == num_arms - 1
+            for block in range(num_arms - 1):
+                if last or block == arms[r]:
+                    for k in range(6):
+                        G[point, r, 6 * block + k] = -weights[point, r, k] if last else weights[point, r, k]
+    return offset, u_coef, x_coef, G
 
 
 @functools.lru_cache(maxsize=None)
