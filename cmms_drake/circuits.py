@@ -195,12 +195,6 @@ def _row_space(G):
     return G @ Vt[:rank].T
 
 
-def _unit_rows(rows):
-    """The factors (m, rows) that scale each row's G part to norm 1 (1 for rows without one)."""
-    norm = np.linalg.norm(rows.G, axis=2)
-    return np.where(norm > 0.0, 1.0 / np.where(norm > 0.0, norm, 1.0), 1.0)
-
-
 @functools.lru_cache(maxsize=None)
 def _subsets(rows, rank):
     """The (rank + 1)-subsets of ``rows`` (C, rank + 1) and, for each circuit and member k, the
@@ -252,13 +246,36 @@ def circuits(rows):
     """The :class:`Circuits` of the slab rows' G (their minors on rows scaled to unit G norm)."""
     m, count, rank = rows.G.shape
     support, index, members, drops, starts = _subsets(count, rank)
-    scale = _unit_rows(rows)
-    by_row = lambda values: np.ascontiguousarray(values.transpose(*range(1, values.ndim), 0))  # (the points last)
-    minors = _minors(by_row(rows.G * scale[:, :, None]), members, drops, starts)[starts[rank]:]  # (T_r, m)
+    scale, unit_G, *by_row = _point_last(*(np.ascontiguousarray(values) for values in (
+        rows.G, rows.offset, rows.u_coef, rows.x_coef)))
+    minors = _minors(unit_G, members, drops, starts)[starts[rank]:]  # (T_r, m)
     complete = np.abs(minors).max(axis=0) > MINOR_TOLERANCE  # (rows == r: the one minor, det G)
-    sums = _circuit_terms(minors, index, support, *(by_row(values) for values in (
-        scale, rows.offset, rows.u_coef, rows.x_coef)), rows.lower, rows.upper, rows.torque)
+    sums = _circuit_terms(minors, index, support, *by_row, rows.lower, rows.upper, rows.torque)
     return Circuits(support, complete, *sums, minors.T, index, scale)
+
+
+@njit(cache=True)
+def _point_last(G, offset, u_coef, x_coef):
+    """The factors (m, rows) that scale each row's G part (m, rows, r) to norm 1 (1 for rows
+    without one), and with the points last, where :func:`_minors` and :func:`_circuit_terms`
+    vectorize: the scaled G (rows, r, m) and the factors, offset, u_coef and x_coef (rows, m)
+    (norms summed as numpy's: in order over r)."""
+    m, rows, rank = G.shape
+    scale, unit_G = np.empty((m, rows)), np.empty((rows, rank, m))
+    out = (np.empty((rows, m)), np.empty((rows, m)), np.empty((rows, m)), np.empty((rows, m)))
+    for point in range(m):
+        for r in range(rows):
+            total = 0.0
+            for k in range(rank):
+                total += G[point, r, k] * G[point, r, k]
+            norm = np.sqrt(total)
+            factor = 1.0 / norm if norm > 0.0 else 1.0
+            scale[point, r] = factor
+            for k in range(rank):
+                unit_G[r, k, point] = G[point, r, k] * factor
+            out[0][r, point], out[1][r, point] = factor, offset[point, r]
+            out[2][r, point], out[3][r, point] = u_coef[point, r], x_coef[point, r]
+    return scale, unit_G, out[0], out[1], out[2], out[3]
 
 
 @njit(cache=True)
