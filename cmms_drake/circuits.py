@@ -454,11 +454,35 @@ def torque_ratios(rows, found, x, u):
     ratio, best = _least_ratios(found, x, u)
     if best is None:
         return ratio, np.full(x.size, -1)
-    points = np.arange(x.size)
-    members = found.support[best]  # (m, r + 1)
-    weight = np.abs(found.weights(points, best)) * np.where(rows.torque[members] >= 0, rows.upper[members], 0.0)
-    joint = rows.torque[members[points, np.argmax(weight, axis=1)]]
-    return ratio, np.where(weight.max(axis=1) > 0, joint, -1)
+    return ratio, _bound_joints(found.minors, found.index, found.support, found.scale, rows.torque, rows.upper, best)
+
+
+@njit(cache=True)
+def _bound_joints(minors, index, support, scale, torque, upper, best):
+    """The joint (m,) whose torque row weighs most, |lambda_j| tau_j^+, in the circuit ``best``
+    (m,) of each point (-1 if none does, or a weight is NaN): lambda as :meth:`Circuits.weights`
+    makes it from the minors (m, T_r), in its order of operations."""
+    m, size = best.size, index.shape[1]
+    joints = np.full(m, -1)
+    values = np.empty(size)
+    for point in range(m):
+        c, largest = best[point], 0.0
+        for k in range(size):
+            values[k] = (1.0 if k % 2 == 0 else -1.0) * minors[point, index[c, k]]
+            largest = max(largest, abs(values[k]))
+        heaviest, chosen = 0.0, -1
+        for k in range(size):
+            row = support[c, k]
+            unit = values[k] / largest if largest > MINOR_TOLERANCE else 0.0
+            weight = abs(unit * scale[point, row]) * (upper[row] if torque[row] >= 0 else 0.0)
+            if weight != weight:
+                chosen = -1
+                break
+            if weight > heaviest:
+                heaviest, chosen = weight, k
+        if chosen >= 0:
+            joints[point] = torque[support[c, chosen]]
+    return joints
 
 
 def _least_ratios(found, x, u):
