@@ -233,8 +233,7 @@ class PlanarArmPath:
         """(q, q', q''), each shape (m, 3), at the path parameters ``s`` (m,)."""
         s = np.asarray(s, dtype=float)
         q, dq, ddq = self._raw(s)
-        reference = np.column_stack([np.interp(s, self._s, self._reference[:, j]) for j in range(3)])
-        return q + 2.0 * np.pi * np.round((reference - q) / (2.0 * np.pi)), dq, ddq
+        return _unwrapped(s, self._reference, q), dq, ddq
 
     def _stretch(self, s):
         """sin^2 q2 at ``s`` (m,): 0 where the arm folds or stretches, < 0 out of reach."""
@@ -254,6 +253,22 @@ class PlanarArmPath:
                 raise UnreachableError(
                     f"{self.arm} {why} at s = {s:.6g} (sin^2 q2 = {value:.3g}; the planner needs |sin q2| >= "
                     f"{SINGULAR_SIN_Q2:g}; its elbow branch is fixed by planar_elbow_sign)")
+
+
+@njit(cache=True, error_model="numpy")
+def _unwrapped(s, reference, q):
+    """The angles q (m, n) at s (m,) in [0, 1], each moved by whole turns to the nearest of the
+    ``reference`` (R, n) on R uniform samples of s, interpolated linearly."""
+    last = reference.shape[0] - 1
+    out = np.empty_like(q)
+    for k in range(s.size):
+        t = min(max(s[k], 0.0), 1.0) * last
+        i = min(int(t), last - 1)
+        w = t - i
+        for j in range(q.shape[1]):
+            near = reference[i, j] + w * (reference[i + 1, j] - reference[i, j])
+            out[k, j] = q[k, j] + 2.0 * np.pi * np.rint((near - q[k, j]) / (2.0 * np.pi))
+    return out
 
 
 @functools.lru_cache(maxsize=64)
