@@ -19,12 +19,13 @@ generalized velocity [w_WB; v_WBo] expressed in the world.
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose, PiecewiseQuaternionSlerp
 
 from cmms_drake.errors import CmmsError, plain, real_array
 from cmms_drake.path import ObjectPath, check_path_parameter, check_path_parameters, checked_path_points
-from cmms_drake.plane import PLANE_NORMAL, plane_vector_to_world
+from cmms_drake.plane import PLANE_NORMAL
 
 #: How far R R^T may be from I and det R from 1 (max abs) for R to count as a rotation.
 ROTATION_TOLERANCE = 1e-9
@@ -160,13 +161,8 @@ class PlanarPosePath(PosePath):
     def evaluate_many(self, s):
         point = self.planar_points(s)
         theta = np.asarray(point.theta, dtype=float)
-        c, n = np.cos(theta), np.sin(theta)
-        R = np.zeros((theta.size, 3, 3))  # MakeYRotation(-theta): [[c, 0, -n], [0, 1, 0], [n, 0, c]]
-        R[:, 0, 0], R[:, 0, 2], R[:, 1, 1], R[:, 2, 0], R[:, 2, 2] = c, -n, 1.0, n, c
-        V, A = np.empty((theta.size, 6)), np.empty((theta.size, 6))
-        V[:, :3], V[:, 3:] = np.asarray(point.dtheta)[:, None] * PLANE_NORMAL, plane_vector_to_world(point.dp)
-        A[:, :3], A[:, 3:] = np.asarray(point.ddtheta)[:, None] * PLANE_NORMAL, plane_vector_to_world(point.ddp)
-        return PosePoint(R, plane_vector_to_world(point.p), V, A)
+        return PosePoint(*_planar_poses(np.cos(theta), np.sin(theta), *(np.ascontiguousarray(x, dtype=float) for x in (
+            point.p, point.dp, point.ddp, point.dtheta, point.ddtheta))))
 
     def path_frames(self, points):
         dp = points.V[:, 3:]
@@ -178,6 +174,23 @@ class PlanarPosePath(PosePath):
         frames[:, 1, 0], frames[:, 1, 2] = -frames[:, 0, 2], frames[:, 0, 0]
         frames[:, 2] = PLANE_NORMAL
         return frames
+
+
+@njit(cache=True)
+def _planar_poses(cos, sin, p, dp, ddp, dtheta, ddtheta):
+    """R (m, 3, 3), p, V, A (m, 3), (m, 6), (m, 6) in the world of m paper-plane points: R =
+    MakeYRotation(-theta) = [[c, 0, -n], [0, 1, 0], [n, 0, c]] from cos and sin of theta (m,),
+    the plane's vectors (x, y) at world (x, 0, y), the angles' rates about its normal (0, -1, 0)."""
+    m = cos.size
+    R, world, V, A = np.zeros((m, 3, 3)), np.empty((m, 3)), np.empty((m, 6)), np.empty((m, 6))
+    for k in range(m):
+        R[k, 0, 0], R[k, 0, 2], R[k, 1, 1], R[k, 2, 0], R[k, 2, 2] = cos[k], -sin[k], 1.0, sin[k], cos[k]
+        for out, rate, vector, row in ((V, dtheta, dp, k), (A, ddtheta, ddp, k)):
+            for i in range(3):
+                out[row, i] = rate[row] * PLANE_NORMAL[i]
+            out[row, 3], out[row, 4], out[row, 5] = vector[row, 0], 0.0, vector[row, 1]
+        world[k, 0], world[k, 1], world[k, 2] = p[k, 0], 0.0, p[k, 1]
+    return R, world, V, A
 
 
 class PiecewisePosePath(PosePath):

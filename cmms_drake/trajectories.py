@@ -13,6 +13,7 @@ limit; they are built on first use.
 import functools
 
 import numpy as np
+from numba import njit
 from pydrake.trajectories import PiecewisePolynomial
 
 from cmms_drake import circuits
@@ -150,13 +151,9 @@ class Plan:
 
     def _stage_samples(self, stage, fraction):
         """times, s, sdot, sddot and stage (each (M,)) at ``fraction`` (M,) of the duration of ``stage`` (M,)."""
-        local = fraction * np.diff(self.times)[stage]
-        u, sdot0 = self.sddot[stage], self.sdot[stage]
-        s = np.clip(self.gridpoints[stage] + sdot0 * local + 0.5 * u * local ** 2, 0.0, 1.0)
-        sdot = np.maximum(sdot0 + u * local, 0.0)
-        end = fraction == 1.0  # exactly the next gridpoint
-        s[end], sdot[end] = self.gridpoints[stage[end] + 1], self.sdot[stage[end] + 1]
-        return self.times[stage] + local, s, sdot, u, stage
+        stage = np.asarray(stage, dtype=np.int64)
+        return _stage_samples(*(np.asarray(values, dtype=float) for values in (
+            self.times, self.gridpoints, self.sdot, self.sddot, fraction)), stage) + (stage,)
 
     def _path_samples(self, stage, fraction):
         """s, sdot, sddot and stage (each (M,)) at ``fraction`` (M,) of the length in s of ``stage``
@@ -457,6 +454,29 @@ class NoWrenchesError(CmmsError):
     def at(cls, s):
         """The error at path parameter ``s``."""
         return cls(f"no wrenches within the force limits move the object as planned at s = {s:.6g}")
+
+
+@njit(cache=True)
+def _stage_samples(times, gridpoints, sdot, sddot, fraction, stage):
+    """Plan._stage_samples' times, s, sdot, sddot (each (M,)) in one pass: within stage i,
+    s = s_i + sdot_i t + sddot_i t^2 / 2 (in [0, 1]) and sdot_i + sddot_i t (at least 0) at
+    t = fraction (t_{i+1} - t_i); a fraction of 1 is the next gridpoint exactly."""
+    M = stage.size
+    t, s, rate, u = np.empty(M), np.empty(M), np.empty(M), np.empty(M)
+    for k in range(M):
+        i = stage[k]
+        local = fraction[k] * (times[i + 1] - times[i])
+        u[k] = sddot[i]
+        if fraction[k] == 1.0:
+            s[k], rate[k] = gridpoints[i + 1], sdot[i + 1]
+        else:
+            value = gridpoints[i] + sdot[i] * local + 0.5 * u[k] * (local * local)
+            value = value if value >= 0.0 or value != value else 0.0  # (np.clip: -0 stays)
+            s[k] = value if value <= 1.0 or value != value else 1.0
+            speed = sdot[i] + u[k] * local
+            rate[k] = speed if speed > 0.0 or speed != speed else 0.0  # (np.maximum: +0 of -0 and 0)
+        t[k] = times[i] + local
+    return t, s, rate, u
 
 
 def _hermite(times, values, rates):
