@@ -183,12 +183,13 @@ def _planar_poses(cos, sin, p, dp, ddp, dtheta, ddtheta):
     the plane's vectors (x, y) at world (x, 0, y), the angles' rates about its normal (0, -1, 0)."""
     m = cos.size
     R, world, V, A = np.zeros((m, 3, 3)), np.empty((m, 3)), np.empty((m, 6)), np.empty((m, 6))
+    normal_x, normal_y, normal_z = PLANE_NORMAL[0], PLANE_NORMAL[1], PLANE_NORMAL[2]
     for k in range(m):
         R[k, 0, 0], R[k, 0, 2], R[k, 1, 1], R[k, 2, 0], R[k, 2, 2] = cos[k], -sin[k], 1.0, sin[k], cos[k]
-        for out, rate, vector, row in ((V, dtheta, dp, k), (A, ddtheta, ddp, k)):
-            for i in range(3):
-                out[row, i] = rate[row] * PLANE_NORMAL[i]
-            out[row, 3], out[row, 4], out[row, 5] = vector[row, 0], 0.0, vector[row, 1]
+        V[k, 0], V[k, 1], V[k, 2] = dtheta[k] * normal_x, dtheta[k] * normal_y, dtheta[k] * normal_z
+        V[k, 3], V[k, 4], V[k, 5] = dp[k, 0], 0.0, dp[k, 1]
+        A[k, 0], A[k, 1], A[k, 2] = ddtheta[k] * normal_x, ddtheta[k] * normal_y, ddtheta[k] * normal_z
+        A[k, 3], A[k, 4], A[k, 5] = ddp[k, 0], 0.0, ddp[k, 1]
         world[k, 0], world[k, 1], world[k, 2] = p[k, 0], 0.0, p[k, 1]
     return R, world, V, A
 
