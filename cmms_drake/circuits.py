@@ -429,10 +429,20 @@ def wrenches_exist(found, P_path):
         found: the :class:`InternalCircuits` of the limits.
         P_path: Lambda P at the samples, (m, 6): the wrench each needs (eq. 6) in its path frame.
     """
-    value = np.ascontiguousarray(P_path @ found.weights.T)  # (m, C)
-    zero, none = np.zeros_like(value), np.zeros(value.shape[0])
-    low, high = (np.ascontiguousarray(np.broadcast_to(bound, value.shape)) for bound in (found.low, found.high))
-    return np.isfinite(_ratios(value, zero, zero, zero, low, high, none, none)[0])
+    return _within(np.ascontiguousarray(P_path @ found.weights.T), found.low, found.high)
+
+
+@njit(cache=True)
+def _within(values, low, high):
+    """Whether each point's circuit values (m, C) hold within [low, high] (C,) to the
+    tolerance of :func:`_outside` (NaN holds, as in :func:`_ratios`): (m,) bool."""
+    held = np.ones(values.shape[0], dtype=np.bool_)
+    for point in range(values.shape[0]):
+        for c in range(values.shape[1]):
+            if _outside(values[point, c], low[c], high[c])[1]:
+                held[point] = False
+                break
+    return held
 
 
 def torque_ratios(rows, found, x, u):
@@ -496,6 +506,16 @@ def _least_ratios(found, x, u):
 
 
 @njit(cache=True)
+def _outside(value, low, high):
+    """(over, beyond): how far ``value`` lies outside [low, high], max(value - high, low -
+    value) (NaN if either is, as np.maximum), and whether that passes FEASIBILITY_TOLERANCE of
+    the three's scale (what a circuit without torque rows must hold to)."""
+    upper, lower = value - high, low - value
+    over = upper if upper >= lower or upper != upper else lower
+    return over, over > FEASIBILITY_TOLERANCE * (abs(value) + abs(high) + abs(low) + 1.0)
+
+
+@njit(cache=True)
 def _ratios(offset, u_coef, x_coef, per_ratio, low, high, x, u):
     """:func:`_least_ratios` over circuits' sums (m, C >= 1): each circuit asks rho of its value
     v = offset + u_coef u + x_coef x, (max(v - high, low - v)) / per_ratio, or where it has no
@@ -507,13 +527,8 @@ def _ratios(offset, u_coef, x_coef, per_ratio, low, high, x, u):
         largest, chosen = -np.inf, 0
         for c in range(C):
             value = offset[point, c] + u_coef[point, c] * u[point] + x_coef[point, c] * x[point]
-            upper, lower = value - high[point, c], low[point, c] - value
-            over = upper if upper >= lower or upper != upper else lower  # np.maximum: NaN if either
-            if per_ratio[point, c] > 0.0:
-                rho = over / per_ratio[point, c]
-            else:
-                scale = FEASIBILITY_TOLERANCE * (abs(value) + abs(high[point, c]) + abs(low[point, c]) + 1.0)
-                rho = np.inf if over > scale else 0.0
+            over, beyond = _outside(value, low[point, c], high[point, c])
+            rho = over / per_ratio[point, c] if per_ratio[point, c] > 0.0 else np.inf if beyond else 0.0
             if rho != rho:
                 rho = 0.0
             if rho > largest:
