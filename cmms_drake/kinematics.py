@@ -54,15 +54,28 @@ def grasp_task(point, offset, tip_angle):
     Returns:
         (x, dx, ddx), each shape (m, 3): position (m) and angle (rad) of the tip.
     """
-    c, s = np.cos(point.theta), np.sin(point.theta)
-    r = np.empty((c.size, 2))
-    r[:, 0], r[:, 1] = c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]
-    turned = r @ _TURN.T
-    dtheta, ddtheta = point.dtheta[:, None], point.ddtheta[:, None]
-    x, dx, ddx = np.empty((c.size, 3)), np.empty((c.size, 3)), np.empty((c.size, 3))
-    x[:, :2], x[:, 2] = point.p + r, tip_angle + point.theta
-    dx[:, :2], dx[:, 2] = point.dp + dtheta * turned, point.dtheta
-    ddx[:, :2], ddx[:, 2] = point.ddp + ddtheta * turned - dtheta ** 2 * r, point.ddtheta
+    theta = np.asarray(point.theta, dtype=float)
+    return _grasp_task(np.cos(theta), np.sin(theta), *(np.ascontiguousarray(x, dtype=float) for x in (
+        point.p, point.dp, point.ddp, theta, point.dtheta, point.ddtheta, offset)), float(tip_angle))
+
+
+@njit(cache=True, error_model="numpy")
+def _grasp_task(cos, sin, p, dp, ddp, theta, dtheta, ddtheta, offset, tip_angle):
+    """:func:`grasp_task` at m points from cos and sin of theta (m,): the grasp point r = R(theta)
+    offset and its turn by +90 deg (what theta' moves it along), in numpy's order of operations."""
+    m = cos.size
+    x, dx, ddx = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
+    for k in range(m):
+        r0 = cos[k] * offset[0] - sin[k] * offset[1]
+        r1 = sin[k] * offset[0] + cos[k] * offset[1]
+        r = (r0, r1)
+        turned = (r0 * _TURN[0, 0] + r1 * _TURN[0, 1], r0 * _TURN[1, 0] + r1 * _TURN[1, 1])
+        square = dtheta[k] * dtheta[k]
+        for i in range(2):
+            x[k, i] = p[k, i] + r[i]
+            dx[k, i] = dp[k, i] + dtheta[k] * turned[i]
+            ddx[k, i] = ddp[k, i] + ddtheta[k] * turned[i] - square * r[i]
+        x[k, 2], dx[k, 2], ddx[k, 2] = tip_angle + theta[k], dtheta[k], ddtheta[k]
     return x, dx, ddx
 
 
