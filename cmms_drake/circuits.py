@@ -158,12 +158,7 @@ def _slab_terms(weights, arms, num_arms, a, b, g, H, c_v, c_g):
     G = np.zeros((m, rows, 6 * (num_arms - 1)))
     for point in range(m):
         for r in range(rows):
-            su, sx, s0 = 0.0, 0.0, 0.0
-            for k in range(6):
-                share = weights[point, r, k] / num_arms
-                su += share * H[point, k]
-                sx += share * c_v[point, k]
-                s0 += share * c_g[point, k]
+            su, sx, s0 = _dot_shares(weights[point, r], num_arms, H[point], c_v[point], c_g[point])
             if r < torques:
                 su, sx, s0 = a[point, r] + su, b[point, r] + sx, g[point, r] + s0
             u_coef[point, r], x_coef[point, r], offset[point, r] = su, sx, s0
@@ -173,6 +168,20 @@ def _slab_terms(weights, arms, num_arms, a, b, g, H, c_v, c_g):
                     for k in range(6):
                         G[point, r, 6 * block + k] = -weights[point, r, k] if last else weights[point, r, k]
     return offset, u_coef, x_coef, G
+
+
+@njit(cache=True)
+def _dot_shares(weights, num_arms, H, c_v, c_g):
+    """(weights / K) . H, . c_v and . c_g over the six wrench components, each summed as
+    numpy's einsum sums six terms (the even and the odd ones apart, then the two), so that the
+    rows equal the einsums they stand for to the last bit."""
+    even_u = even_x = even_0 = odd_u = odd_x = odd_0 = 0.0
+    for k in range(0, 6, 2):
+        share, next_share = weights[k] / num_arms, weights[k + 1] / num_arms
+        even_u, odd_u = even_u + share * H[k], odd_u + next_share * H[k + 1]
+        even_x, odd_x = even_x + share * c_v[k], odd_x + next_share * c_v[k + 1]
+        even_0, odd_0 = even_0 + share * c_g[k], odd_0 + next_share * c_g[k + 1]
+    return even_u + odd_u, even_x + odd_x, even_0 + odd_0
 
 
 @functools.lru_cache(maxsize=None)

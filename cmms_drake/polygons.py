@@ -27,8 +27,8 @@ U_BOX = 1e12
 _LINE = 4
 #: Relative tolerance of "on the line" when cutting.
 _TOLERANCE = 1e-13
-#: The ``marks`` and ``want`` of :func:`_cut_all` that take every row.
-_ALL = (np.zeros(1, dtype=np.bool_), np.int64(2))
+#: The rows :func:`_x_extent` cuts by: both sides of its band.
+_BAND_ROWS = np.arange(2)
 
 
 @njit(cache=True, error_model="numpy")
@@ -120,19 +120,16 @@ def _box(lines, verts, x_max):
 
 
 @njit(cache=True, error_model="numpy")
-def _cut_all(lines, verts, count, planes, rows, shear, scratch_lines, scratch_verts, distance, marks, want):
-    """Cut the polygon in place by the first ``rows`` rows a u + b x <= c of ``planes`` (H, 3),
-    taken at (u, x + shear u); returns the count. A row that holds on the polygon's bounding box
-    holds on the polygon: it is passed over without looking at the vertices. ``want`` 1 takes
-    only the rows j with ``marks[j]``, 0 only the others, 2 all (:data:`_ALL`). ``scratch_*``
-    and ``distance`` are work space of the polygon's capacity. (Callers pass ``want`` as an
-    int64, not a literal: one compilation serves all.)"""
+def _cut_all(lines, verts, count, planes, rows, taken, shear, scratch_lines, scratch_verts, distance):
+    """Cut the polygon in place by the rows ``rows[:taken]`` (indices, in that order) of
+    ``planes`` (H, 3), a u + b x <= c taken at (u, x + shear u); returns the count. A row that
+    holds on the polygon's bounding box holds on the polygon: it is passed over without looking
+    at the vertices. ``scratch_*`` and ``distance`` are work space of the polygon's capacity."""
     if count == 0:
         return 0
     u_low, u_high, x_low, x_high = _bounding_box(verts, count)
-    for j in range(rows):
-        if want != 2 and marks[j] != (want == 1):
-            continue
+    for k in range(taken):
+        j = rows[k]
         a, b, c = planes[j, 0] + shear * planes[j, 1], planes[j, 1], planes[j, 2]
         if a * (u_high if a > 0.0 else u_low) + b * (x_high if b > 0.0 else x_low) < c:
             continue
@@ -203,6 +200,27 @@ def _stored(out_lines, out_verts, i, lines, verts, count):
     return out_lines, out_verts
 
 
+@njit(cache=True, error_model="numpy")
+def _made_rows(lines, count, rows):
+    """The rows (ascending, each once) that made the first ``count`` of a polygon's ``lines``
+    (the box's own lines, -1, left out), written into ``rows``; their number."""
+    taken = 0
+    for k in range(count):
+        row = np.int64(lines[k, 3])
+        if lines[k, 3] < 0.0:
+            continue
+        place = taken
+        while place > 0 and rows[place - 1] > row:  # (insertion sort: a polygon has few edges)
+            place -= 1
+        if place > 0 and rows[place - 1] == row:
+            continue
+        for q in range(taken, place, -1):
+            rows[q] = rows[q - 1]
+        rows[place] = row
+        taken += 1
+    return taken
+
+
 #: Edges a stored polygon has room for at first (:func:`_stored` grows the room as needed):
 #: the rows are many (hundreds of half-planes), a polygon's edges are few.
 _ROOM = 16
@@ -222,25 +240,29 @@ def polygons(planes, x_max):
     counts = np.zeros(m, dtype=np.int64)
     lines, verts = np.empty((capacity, _LINE)), np.empty((capacity, 2))
     scratch_lines, scratch_verts, distance = np.empty((capacity, _LINE)), np.empty((capacity, 2)), np.empty(capacity)
-    made, rest = np.zeros(H, dtype=np.bool_), np.empty(H, dtype=np.bool_)
+    made, reaching = np.zeros(H, dtype=np.bool_), np.empty(H, dtype=np.bool_)
+    made_rows, rest_rows = np.empty(capacity, dtype=np.int64), np.empty(H, dtype=np.int64)
     for i in range(m):
         count = _box(lines, verts, x_max)
-        # the previous point's polygon is nearly this one: the rows that made its edges cut first;
-        # of the others only those that reach into the polygon left then may cut (the first
-        # point takes all rows in turn)
-        for j in range(H):
-            made[j] = False
-        for k in range(counts[i - 1] if i > 0 else 0):
-            if out_lines[i - 1, k, 3] >= 0.0:
-                made[int(out_lines[i - 1, k, 3])] = True
-        count = _cut_all(lines, verts, count, planes[i], H, 0.0, scratch_lines, scratch_verts, distance, made,
-                         np.int64(1))
+        # the previous point's polygon is nearly this one: the rows that made its edges cut first
+        # (in row order); of the others only those that reach into the polygon left then may cut
+        # (the first point takes all rows in turn)
+        made_count = _made_rows(out_lines[i - 1], counts[i - 1] if i > 0 else 0, made_rows)
+        count = _cut_all(lines, verts, count, planes[i], made_rows, made_count, 0.0, scratch_lines, scratch_verts,
+                         distance)
         if count > 0:
-            _reaching(planes[i], H, _bounding_box(verts, count), rest)
+            _reaching(planes[i], H, _bounding_box(verts, count), reaching)
+            for k in range(made_count):
+                made[made_rows[k]] = True
+            rest_count = 0
             for j in range(H):
-                rest[j] = rest[j] and not made[j] and _touches(planes[i], j, verts, count)
-            count = _cut_all(lines, verts, count, planes[i], H, 0.0, scratch_lines, scratch_verts, distance, rest,
-                             np.int64(1))
+                if reaching[j] and not made[j] and _touches(planes[i], j, verts, count):
+                    rest_rows[rest_count] = j
+                    rest_count += 1
+            for k in range(made_count):
+                made[made_rows[k]] = False
+            count = _cut_all(lines, verts, count, planes[i], rest_rows, rest_count, 0.0, scratch_lines, scratch_verts,
+                             distance)
         counts[i] = count
         out_lines, out_verts = _stored(out_lines, out_verts, i, lines, verts, count)
     return out_lines, out_verts, counts
@@ -257,13 +279,14 @@ def stage_polygons(lines, verts, counts, deltas):
     out_counts = np.zeros(m, dtype=np.int64)
     work_lines, work_verts = np.empty((capacity, _LINE)), np.empty((capacity, 2))
     scratch_lines, scratch_verts, distance = np.empty((capacity, _LINE)), np.empty((capacity, 2)), np.empty(capacity)
+    every = np.arange(L)
     for i in range(m):
         count = counts[i]
         _copy_rows(work_lines, lines[i], count)
         _copy_rows(work_verts, verts[i], count)
         if i < m - 1 and count > 0:
-            count = _cut_all(work_lines, work_verts, count, lines[i + 1], counts[i + 1], 2.0 * deltas[i],
-                             scratch_lines, scratch_verts, distance, *_ALL) if counts[i + 1] > 0 else 0
+            count = _cut_all(work_lines, work_verts, count, lines[i + 1], every, counts[i + 1], 2.0 * deltas[i],
+                             scratch_lines, scratch_verts, distance) if counts[i + 1] > 0 else 0
         out_counts[i] = count
         out_lines, out_verts = _stored(out_lines, out_verts, i, work_lines, work_verts, count)
     return out_lines, out_verts, out_counts
@@ -295,8 +318,8 @@ def _x_extent(lines, verts, count, delta, low, high, work):
         band[0, 0], band[0, 1], band[0, 2] = 2.0 * delta, 1.0, high
     if np.isfinite(low):
         band[1, 0], band[1, 1], band[1, 2] = -2.0 * delta, -1.0, -low
-    count = _cut_all(work_lines, work_verts, count, band, band.shape[0], 0.0, scratch_lines, scratch_verts, distance,
-                     *_ALL)
+    count = _cut_all(work_lines, work_verts, count, band, _BAND_ROWS, band.shape[0], 0.0, scratch_lines, scratch_verts,
+                     distance)
     if count == 0:
         return False, 0.0, 0.0
     box = _bounding_box(work_verts, count)

@@ -543,7 +543,8 @@ def _object_moments(R, V1, V2, inertia):
 def _path_wrenches(R, V1, V2, frames, inertia, mass, gravity, sdot, sddot):
     """:meth:`SymbolicCoefficients.path_wrenches` (m, 6) with the object's inertia I_O (3, 3)
     about its centre of mass, its mass (kg) and gravity (3,), m/s^2: P in the order of
-    operations of :func:`~cmms_drake.dynamics.required_wrench`."""
+    operations of :func:`~cmms_drake.dynamics.required_wrench`, Lambda P in that of the einsum
+    over Lambda's (m, 6, 6) it stands for."""
     moments = _object_moments(R, V1, V2, inertia)
     out, P = np.empty((R.shape[0], 6)), np.empty(6)
     for k in range(R.shape[0]):
@@ -552,6 +553,8 @@ def _path_wrenches(R, V1, V2, frames, inertia, mass, gravity, sdot, sddot):
             P[i] = moments[k, i, 0] * u + moments[k, i, 1] * x + 0.0
             P[3 + i] = mass * V1[k, 3 + i] * u + mass * V2[k, 3 + i] * x + -mass * gravity[i]
         for i in range(3):  # Lambda = [[0, E], [E, 0]], E the frame's rows: forces first
-            out[k, i] = frames[k, i, 0] * P[3] + frames[k, i, 1] * P[4] + frames[k, i, 2] * P[5]
-            out[k, 3 + i] = frames[k, i, 0] * P[0] + frames[k, i, 1] * P[1] + frames[k, i, 2] * P[2]
+            e0, e1, e2 = frames[k, i, 0], frames[k, i, 1], frames[k, i, 2]
+            # (Lambda P as numpy's einsum sums its six terms: the even and the odd ones apart)
+            out[k, i] = (((0.0 + 0.0 * P[0]) + 0.0 * P[2]) + e1 * P[4]) + (((0.0 + 0.0 * P[1]) + e0 * P[3]) + e2 * P[5])
+            out[k, 3 + i] = (((0.0 + e0 * P[0]) + e2 * P[2]) + 0.0 * P[4]) + (((0.0 + e1 * P[1]) + 0.0 * P[3]) + 0.0 * P[5])
     return out
