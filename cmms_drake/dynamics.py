@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
@@ -210,9 +211,17 @@ def wrench_frames(frames):
 
     Rows (f_t, f_n, f_b, m_t, m_n, m_b) act on a wrench [m; f].
     """
+    return _wrench_frames(np.ascontiguousarray(frames, dtype=float))
+
+
+@njit(cache=True)
+def _wrench_frames(frames):
+    """:func:`wrench_frames`, compiled: Lambda = [[0, E], [E, 0]] of each frame E (m, 3, 3)."""
     matrix = np.zeros((frames.shape[0], 6, 6))
-    matrix[:, :3, 3:] = frames
-    matrix[:, 3:, :3] = frames
+    for k in range(frames.shape[0]):
+        for i in range(3):
+            for j in range(3):
+                matrix[k, i, 3 + j] = matrix[k, 3 + i, j] = frames[k, i, j]
     return matrix
 
 

@@ -165,14 +165,9 @@ class PlanarPosePath(PosePath):
             point.p, point.dp, point.ddp, point.dtheta, point.ddtheta))))
 
     def path_frames(self, points):
-        dp = points.V[:, 3:]
-        norm = np.linalg.norm(dp, axis=1)
-        if np.any(norm == 0.0):
+        frames = _planar_frames(np.ascontiguousarray(points.V))
+        if frames is None:
             raise CmmsError("the path has no tangent where p'(s) = 0")
-        frames = np.zeros((norm.size, 3, 3))  # rows e_t, e_n = (-e_t,z, 0, e_t,x), the plane's normal
-        frames[:, 0] = dp / norm[:, None]
-        frames[:, 1, 0], frames[:, 1, 2] = -frames[:, 0, 2], frames[:, 0, 0]
-        frames[:, 2] = PLANE_NORMAL
         return frames
 
 
@@ -192,6 +187,22 @@ def _planar_poses(cos, sin, p, dp, ddp, dtheta, ddtheta):
         A[k, 3], A[k, 4], A[k, 5] = ddp[k, 0], 0.0, ddp[k, 1]
         world[k, 0], world[k, 1], world[k, 2] = p[k, 0], 0.0, p[k, 1]
     return R, world, V, A
+
+
+@njit(cache=True)
+def _planar_frames(V):
+    """The path frames (m, 3, 3) of a paper-plane path from its V (m, 6): rows e_t = p' / |p'|,
+    e_n = (-e_t,z, 0, e_t,x) and the plane's normal; None where p' = 0 (no tangent)."""
+    frames = np.zeros((V.shape[0], 3, 3))
+    for k in range(V.shape[0]):
+        norm = np.sqrt(V[k, 3] * V[k, 3] + V[k, 4] * V[k, 4] + V[k, 5] * V[k, 5])
+        if norm == 0.0:
+            return None
+        for i in range(3):
+            frames[k, 0, i] = V[k, 3 + i] / norm
+            frames[k, 2, i] = PLANE_NORMAL[i]
+        frames[k, 1, 0], frames[k, 1, 2] = -frames[k, 0, 2], frames[k, 0, 0]
+    return frames
 
 
 class PiecewisePosePath(PosePath):

@@ -498,12 +498,7 @@ class SymbolicCoefficients:
         """H, c_v, c_g (each (m, 6)) of the free object from its orientation R (m, 3, 3) and its
         velocity's s-derivatives V1, V2 (m, 6: [w; v] in the world) (:func:`_object_moments`)."""
         R, V1, V2 = (np.ascontiguousarray(x, dtype=float) for x in (R, V1, V2))
-        moments = _object_moments(R, V1, V2, self._inertia)
-        H = np.concatenate([moments[:, :, 0], self._mass * V1[:, 3:]], axis=1)
-        c_v = np.concatenate([moments[:, :, 1], self._mass * V2[:, 3:]], axis=1)
-        c_g = np.zeros_like(H)
-        c_g[:, 3:] = -self._mass * self._gravity
-        return H, c_v, c_g
+        return _object_terms(R, V1, V2, self._inertia, self._mass, self._gravity)
 
     def path_wrenches(self, R, V1, V2, frames, sdot, sddot):
         """Lambda P (m, 6), eq. (6) and (8): the wrench P = H sddot + c_v sdot^2 + c_g the
@@ -537,6 +532,19 @@ def _object_moments(R, V1, V2, inertia):
             for c in range(2):
                 moments[k, i, c] = R[k, i, 0] * h[0, c] + R[k, i, 1] * h[1, c] + R[k, i, 2] * h[2, c]
     return moments
+
+
+@njit(cache=True, error_model="numpy")
+def _object_terms(R, V1, V2, inertia, mass, gravity):
+    """:meth:`SymbolicCoefficients.object_terms`: H, c_v, c_g (m, 6), the moments of
+    :func:`_object_moments` and the forces m v', m v'' and -m g."""
+    moments = _object_moments(R, V1, V2, inertia)
+    H, c_v, c_g = np.empty((R.shape[0], 6)), np.empty((R.shape[0], 6)), np.zeros((R.shape[0], 6))
+    for k in range(R.shape[0]):
+        for i in range(3):
+            H[k, i], c_v[k, i] = moments[k, i, 0], moments[k, i, 1]
+            H[k, 3 + i], c_v[k, 3 + i], c_g[k, 3 + i] = mass * V1[k, 3 + i], mass * V2[k, 3 + i], -mass * gravity[i]
+    return H, c_v, c_g
 
 
 @njit(cache=True, error_model="numpy")
