@@ -158,12 +158,9 @@ class Plan:
     def _path_samples(self, stage, fraction):
         """s, sdot, sddot and stage (each (M,)) at ``fraction`` (M,) of the length in s of ``stage``
         (M,): within a stage sdot^2 = sdot_i^2 + 2 sddot (s - s_i)."""
-        start, delta = self.gridpoints[stage], np.diff(self.gridpoints)[stage]
-        s = np.where(fraction == 1.0, self.gridpoints[stage + 1], start + fraction * delta)
-        u = self.sddot[stage]
-        sdot = np.sqrt(np.maximum(self.sdot[stage] ** 2 + 2.0 * u * (s - start), 0.0))
-        sdot = np.where(fraction == 1.0, self.sdot[stage + 1], sdot)
-        return s, sdot, u, stage
+        stage = np.asarray(stage, dtype=np.int64)
+        return _path_samples(*(np.asarray(values, dtype=float) for values in (
+            self.gridpoints, self.sdot, self.sddot, fraction)), stage) + (stage,)
 
     def limit_ratios(self, fractions, stages=None, along="time", torques=True):
         """The least ratios to each kind of limit at ``fractions`` (F,) of every stage's duration
@@ -212,7 +209,10 @@ class Plan:
         s, sdot, u, stage = self._path_samples(stage, fraction) if along == "path" else \
             self._stage_samples(stage, fraction)[1:]
         ratios, joints = np.zeros((s.size, 3)), np.zeros((s.size, 3), dtype=int)
-        points, index = np.unique(s, return_inverse=True)  # a stage's end is the next one's start
+        if s.size > 1 and np.all(s[1:] > s[:-1]):  # (as np.unique's, without its sort: a plan's middles)
+            points, index = s, np.arange(s.size)
+        else:
+            points, index = np.unique(s, return_inverse=True)  # a stage's end is the next one's start
         if torques:
             unique = self.problem.dynamics.evaluate_many(points)
             ratios[:, 0], joints[:, 0] = self._torque_ratios(unique, index, sdot, u, stage)
@@ -454,6 +454,26 @@ class NoWrenchesError(CmmsError):
     def at(cls, s):
         """The error at path parameter ``s``."""
         return cls(f"no wrenches within the force limits move the object as planned at s = {s:.6g}")
+
+
+@njit(cache=True)
+def _path_samples(gridpoints, sdot, sddot, fraction, stage):
+    """Plan._path_samples' s, sdot, sddot (each (M,)) in one pass: s = s_i + fraction (s_{i+1} -
+    s_i) in stage i, where sdot^2 = sdot_i^2 + 2 sddot_i (s - s_i) (at least 0); a fraction of 1
+    is the next gridpoint exactly."""
+    M = stage.size
+    s, rate, u = np.empty(M), np.empty(M), np.empty(M)
+    for k in range(M):
+        i = stage[k]
+        start = gridpoints[i]
+        u[k] = sddot[i]
+        if fraction[k] == 1.0:
+            s[k], rate[k] = gridpoints[i + 1], sdot[i + 1]
+        else:
+            s[k] = start + fraction[k] * (gridpoints[i + 1] - gridpoints[i])
+            square = sdot[i] * sdot[i] + 2.0 * u[k] * (s[k] - start)
+            rate[k] = np.sqrt(square if square > 0.0 or square != square else 0.0)  # (np.maximum: +0 of -0)
+    return s, rate, u
 
 
 @njit(cache=True)
