@@ -10,7 +10,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose, PiecewiseQuaternionSlerp
 
 from cmms_drake.errors import CmmsError
-from cmms_drake.path import StraightLinePath, check_path_parameters
+from cmms_drake.path import ObjectPath, PathPoint, StraightLinePath, check_path_parameters
 from cmms_drake.plane import plane_to_world
 from cmms_drake.pose_path import (LinearPosePath, PiecewisePosePath, PlanarPosePath, PosePath, PosePoint,
                                   checked_points)
@@ -118,6 +118,25 @@ def test_planar_pose_is_plane_to_world(planar):
     for s in S:
         point = planar.evaluate(s)
         assert path.pose(s).IsNearlyEqualTo(plane_to_world(point.p, point.theta), 1e-15)
+
+
+class _Stopping(ObjectPath):
+    """A paper-plane path whose centre of mass stops at s = 0.5 and comes back: p' = 0 there."""
+
+    def evaluate_many(self, s):
+        s = np.asarray(s, dtype=float)
+        zero = np.zeros(s.size)
+        return PathPoint(np.stack([0.5 + s * (1.0 - s), zero + 1.0], axis=1), np.stack([1.0 - 2.0 * s, zero], axis=1),
+                         np.stack([zero - 2.0, zero], axis=1), zero, zero, zero)
+
+
+def test_planar_path_frames_are_refused_where_the_path_stops():
+    path = PlanarPosePath(_Stopping())
+    frames = path.path_frames(path.evaluate_many(np.array([0.2, 0.7])))
+    np.testing.assert_array_equal(frames[:, 0], [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])  # e_t along p'
+    np.testing.assert_array_equal(frames[:, 1], [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])  # e_n, turned in the plane
+    with pytest.raises(CmmsError, match="no tangent where p'"):
+        path.path_frames(path.evaluate_many(np.array([0.2, 0.5, 0.7])))
 
 
 def test_base_path_frame_uses_x_when_vertical_and_world_when_still():
