@@ -57,11 +57,10 @@ def _slack(upper):
 
 
 @njit(cache=True, error_model="numpy")
-def _kept_rows(a0, a1, b0, b1, lower, upper):
-    """(holds, kept): the indices (m,) of the rows other than constant ones (a0 = a1 = b1 = 0,
-    e.g. a joint speed limit at a fixed sdot^2); holds is False if one of those is violated
-    (old._without_constant_rows)."""
-    kept = np.empty(a0.size, dtype=np.int64)
+def _kept_rows(a0, a1, b0, b1, lower, upper, kept):
+    """(holds, kept[:m]): the indices (m,) of the rows other than constant ones (a0 = a1 = b1 = 0,
+    e.g. a joint speed limit at a fixed sdot^2), written into ``kept``; holds is False if one of
+    those is violated (old._without_constant_rows)."""
     m = 0
     for r in range(a0.size):
         if a0[r] == 0.0 and a1[r] == 0.0 and b1[r] == 0.0:
@@ -75,11 +74,11 @@ def _kept_rows(a0, a1, b0, b1, lower, upper):
 
 
 @njit(cache=True, error_model="numpy")
-def _curves(a0, a1, b0, b1, lower, upper, kept):
-    """Rows n0, n1, d0, d1 (shape (4, 2 m)) of the curves y = (n0 + n1 a) / (d0 + d1 a): curve k
-    is row kept[k % m] at its upper (k < m) or lower limit (old.candidate_alphas)."""
+def _curves(a0, a1, b0, b1, lower, upper, kept, curves):
+    """Rows n0, n1, d0, d1 (the first 2 m columns of ``curves`` (4, >= 2 m)) of the curves y =
+    (n0 + n1 a) / (d0 + d1 a): curve k is row kept[k % m] at its upper (k < m) or lower limit
+    (old.candidate_alphas)."""
     m = kept.size
-    curves = np.empty((4, 2 * m))
     for k in range(2 * m):
         r = kept[k % m]
         curves[0, k] = (upper[r] if k < m else lower[r]) - b0[r]
@@ -99,19 +98,20 @@ def _roots(A, B, C):
 
 
 @njit(cache=True, error_model="numpy")
-def _candidates(a0, a1, b0, b1, lower, upper, kept, low, high):
+def _candidates(a0, a1, b0, b1, lower, upper, kept, low, high, curves, alphas):
     """The candidate alphas (old.candidate_alphas), in no order and repeats kept (which
-    :func:`_best` allows for; a sort costs a fifth of the search): shape (<= 4 m^2,).
+    :func:`_best` allows for; a sort costs a fifth of the search): the first (<= 4 m^2) of
+    ``alphas``, with ``curves`` as work space (see :func:`workspace`).
 
     old.py also takes roots up to 1e-12 outside the range and clips them in: copies of its ends,
     which are candidates anyway.
     """
     if low == high:
-        return np.full(1, low)
-    curves = _curves(a0, a1, b0, b1, lower, upper, kept)
+        alphas[0] = low
+        return alphas[:1]
+    _curves(a0, a1, b0, b1, lower, upper, kept, curves)
     n0, n1, d0, d1 = curves[0], curves[1], curves[2], curves[3]
     m = kept.size
-    alphas = np.empty(4 * m * (m - 1) + 3)
     count = 0  # (appending through a helper function would cost more than the roots)
     for i in range(2 * m):
         if not np.isfinite(n0[i]):
@@ -134,10 +134,13 @@ def _candidates(a0, a1, b0, b1, lower, upper, kept, low, high):
 
 
 @njit(cache=True, error_model="numpy")
-def _envelopes(a0, a1, b0, b1, lower, upper, kept, alphas):
-    """f = min_r f_r and g = max_r g_r (eq. 30-31) at each of ``alphas`` (k,): two arrays (k,),
-    1/s^2 (old.limit_curves). The loop over the alphas calls nothing, so it vectorizes."""
-    f, g = np.full(alphas.size, np.inf), np.full(alphas.size, -np.inf)
+def _envelopes(a0, a1, b0, b1, lower, upper, kept, alphas, f, g):
+    """f = min_r f_r and g = max_r g_r (eq. 30-31) at each of ``alphas`` (k,): the first k of
+    ``f`` and ``g``, 1/s^2 (old.limit_curves). The loop over the alphas calls nothing, so it
+    vectorizes."""
+    f, g = f[:alphas.size], g[:alphas.size]
+    f[:] = np.inf
+    g[:] = -np.inf
     for r in kept:
         a0_r, a1_r, b0_r, b1_r, lower_r, upper_r = a0[r], a1[r], b0[r], b1[r], lower[r], upper[r]
         slack = _slack(upper_r)
@@ -189,13 +192,31 @@ def optimal_load_distribution(a0, a1, b0, b1, lower, upper, alpha_low, alpha_hig
         ValueError: every row is constant (a0 = a1 = b1 = 0) and holds, as old.py's reduction
             over no rows does.
     """
-    holds, kept = _kept_rows(a0, a1, b0, b1, lower, upper)
+    return _optimal(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, workspace(a0.size))
+
+
+@njit(cache=True, error_model="numpy")
+def workspace(rows):
+    """Work arrays for the searches over up to ``rows`` rows: the kept rows' indices, the
+    curves, the candidates and their envelopes f and g, and the rows of :func:`_y_rows`. A
+    caller that searches many times hands one to each search (as the planners' passes do):
+    allocating them costs a seventh of a search."""
+    candidates = 4 * rows * max(rows - 1, 0) + 3
+    return (np.empty(rows, dtype=np.int64), np.empty((4, 2 * rows)), np.empty(candidates), np.empty(candidates),
+            np.empty(candidates), np.empty((6, rows)))
+
+
+@njit(cache=True, error_model="numpy")
+def _optimal(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, work):
+    """:func:`optimal_load_distribution` in the work arrays ``work`` (:func:`workspace`)."""
+    kept_buffer, curves, alpha_buffer, f_buffer, g_buffer, _ = work
+    holds, kept = _kept_rows(a0, a1, b0, b1, lower, upper, kept_buffer)
     if not holds:
         return False, np.nan, np.nan, np.nan, np.nan
     if kept.size == 0:
         raise ValueError("zero-size array to reduction operation minimum which has no identity")
-    alphas = _candidates(a0, a1, b0, b1, lower, upper, kept, float(alpha_low), float(alpha_high))
-    f, g = _envelopes(a0, a1, b0, b1, lower, upper, kept, alphas)
+    alphas = _candidates(a0, a1, b0, b1, lower, upper, kept, float(alpha_low), float(alpha_high), curves, alpha_buffer)
+    f, g = _envelopes(a0, a1, b0, b1, lower, upper, kept, alphas, f_buffer, g_buffer)
     count = 0  # feasible candidates, moved to the front
     for k in range(alphas.size):
         scale = max(1.0, max(_finite_abs(f[k]), _finite_abs(g[k])))
@@ -251,18 +272,18 @@ def alpha_interval(a0, a1, b0, b1, lower, upper, value, alpha_low, alpha_high):
 
 
 @njit(cache=True, error_model="numpy")
-def _y_rows(lower, upper, low, high):
-    """Rows (6, n, or n + 1 if ``low`` or ``high`` is finite) for the n limits ``lower``,
-    ``upper`` and, last, the row low <= y <= high (old.bounded): the limits and that row filled
-    in, the coefficients a0, a1, b0, b1 (rows 0 to 3) left for the caller (one array for all,
-    written element by element: an array assignment compiles numba's broadcasting)."""
+def _y_rows(lower, upper, low, high, rows):
+    """``rows`` (6, n + 1: :func:`workspace`'s) for the n limits ``lower``, ``upper`` and, last,
+    the row low <= y <= high (old.bounded; where both are infinite a free row, 0 y in
+    [-inf, inf], which the search passes over as old.py's lack of it): the limits and that row
+    filled in, the coefficients a0, a1, b0, b1 (rows 0 to 3) left for the caller (written
+    element by element: an array assignment compiles numba's broadcasting)."""
     n = lower.size
-    bounded = np.isfinite(low) or np.isfinite(high)
-    rows = np.zeros((6, n + 1 if bounded else n))
     for r in range(n):
         rows[4, r], rows[5, r] = lower[r], upper[r]
-    if bounded:
-        rows[0, n], rows[4, n], rows[5, n] = 1.0, low, high
+    bounded = np.isfinite(low) or np.isfinite(high)
+    rows[0, n], rows[1, n], rows[2, n], rows[3, n] = 1.0 if bounded else 0.0, 0.0, 0.0, 0.0
+    rows[4, n], rows[5, n] = (low, high) if bounded else (-np.inf, np.inf)
     return rows
 
 
@@ -274,32 +295,34 @@ def _fields(rows):
 
 
 @njit(cache=True, error_model="numpy")
-def extremes_at_speed(rows, x, low, high, alpha_low, alpha_high):
+def extremes_at_speed(rows, x, low, high, alpha_low, alpha_high, work):
     """:func:`optimal_load_distribution` of a stage's rows at sdot^2 = x (old.at_speed), with
     low <= sddot <= high (old.bounded): the planners' question.
 
     Args:
         rows: the fields of a :class:`~cmms_drake.old.StageRows` (a0, a1, p0, p1, q0, q1, lower,
             upper) stacked, shape (8, n).
+        work: :func:`workspace` (n + 1), which any search over such rows may use after.
     """
     a0, a1, p0, p1, q0, q1, lower, upper = _fields(rows)
-    y = _y_rows(lower, upper, low, high)
+    y = _y_rows(lower, upper, low, high, work[5])
     for r in range(a0.size):
         y[0, r], y[1, r], y[2, r], y[3, r] = a0[r], a1[r], p0[r] * x + q0[r], p1[r] * x + q1[r]
-    return optimal_load_distribution(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high)
+    return _optimal(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high, work)
 
 
 @njit(cache=True, error_model="numpy")
-def extremes_on_line(rows, delta, k, low, high, alpha_low, alpha_high):
+def extremes_on_line(rows, delta, k, low, high, alpha_low, alpha_high, work):
     """:func:`optimal_load_distribution` of a stage's rows (8, n) in sdot^2 on the line
-    x + 2 delta u = k (old.on_line; delta > 0), with low <= sdot^2 <= high."""
+    x + 2 delta u = k (old.on_line; delta > 0), with low <= sdot^2 <= high (``work`` as in
+    :func:`extremes_at_speed`)."""
     a0, a1, p0, p1, q0, q1, lower, upper = _fields(rows)
     h = 0.5 / delta
-    y = _y_rows(lower, upper, low, high)
+    y = _y_rows(lower, upper, low, high, work[5])
     for r in range(a0.size):
         y[0, r], y[1, r] = p0[r] - h * a0[r], p1[r] - h * a1[r]
         y[2, r], y[3, r] = q0[r] + h * k * a0[r], q1[r] + h * k * a1[r]
-    return optimal_load_distribution(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high)
+    return _optimal(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high, work)
 
 
 @njit(cache=True, error_model="numpy")

@@ -12,7 +12,8 @@ time, without a Python call per question (about 430 of them a plan), and :func:`
 
 A stage is its rows (8, n): a0, a1, p0, p1, q0, q1, lower, upper of
 :class:`~cmms_drake.old.StageRows`, stages of fewer rows padded with free rows (all
-coefficients 0, limits -inf and inf), which every kernel passes over.
+coefficients 0, limits -inf and inf), which every kernel passes over. Each pass makes one
+:func:`~cmms_drake.old_kernels.workspace` that all its searches use in turn (``work``).
 """
 
 import numpy as np
@@ -22,29 +23,29 @@ from cmms_drake import old_kernels, switching_kernels
 
 
 @njit(cache=True, error_model="numpy")
-def _u_bounds(rows, delta, x, low_next, high_next, alpha_low, alpha_high):
+def _u_bounds(rows, delta, x, low_next, high_next, alpha_low, alpha_high, work):
     """SplitStage.u_bounds at sdot^2 = x reaching [low_next, high_next] (-inf, inf: any):
     (found, u_min, u_max, alpha_min, alpha_max)."""
     low, high = -np.inf, np.inf
     if delta != 0.0:
         low, high = (low_next - x) / (2.0 * delta), (high_next - x) / (2.0 * delta)
-    return old_kernels.extremes_at_speed(rows, x, low, high, alpha_low, alpha_high)
+    return old_kernels.extremes_at_speed(rows, x, low, high, alpha_low, alpha_high, work)
 
 
 @njit(cache=True, error_model="numpy")
-def _feasible(rows, delta, x, low_next, high_next, alpha_low, alpha_high):
+def _feasible(rows, delta, x, low_next, high_next, alpha_low, alpha_high, work):
     """SplitStage.feasible."""
-    return x >= 0.0 and _u_bounds(rows, delta, x, low_next, high_next, alpha_low, alpha_high)[0]
+    return x >= 0.0 and _u_bounds(rows, delta, x, low_next, high_next, alpha_low, alpha_high, work)[0]
 
 
 @njit(cache=True, error_model="numpy")
-def _boundary(rows, delta, inside, outside, low_next, high_next, alpha_low, alpha_high, bisections):
+def _boundary(rows, delta, inside, outside, low_next, high_next, alpha_low, alpha_high, work, bisections):
     """SplitStage._boundary: bisection between a feasible and an infeasible sdot^2."""
-    if _feasible(rows, delta, outside, low_next, high_next, alpha_low, alpha_high):
+    if _feasible(rows, delta, outside, low_next, high_next, alpha_low, alpha_high, work):
         return outside
     for _ in range(bisections):
         middle = 0.5 * (inside + outside)
-        if _feasible(rows, delta, middle, low_next, high_next, alpha_low, alpha_high):
+        if _feasible(rows, delta, middle, low_next, high_next, alpha_low, alpha_high, work):
             inside = middle
         else:
             outside = middle
@@ -65,37 +66,37 @@ def _x_cap(rows):
 
 
 @njit(cache=True, error_model="numpy")
-def _upper_bracket(rows, delta, x, alpha_low, alpha_high, x_max):
+def _upper_bracket(rows, delta, x, alpha_low, alpha_high, work, x_max):
     """SplitStage._upper_bracket: an infeasible sdot^2 above a feasible x."""
     cap = _x_cap(rows)
     if x < cap < np.inf:
         return cap
     high = max(1.0, 4.0 * x)
-    while _feasible(rows, delta, high, -np.inf, np.inf, alpha_low, alpha_high) and high < x_max:
+    while _feasible(rows, delta, high, -np.inf, np.inf, alpha_low, alpha_high, work) and high < x_max:
         high *= 4.0
     return high
 
 
 @njit(cache=True, error_model="numpy")
-def _max_x(rows, delta, alpha_low, alpha_high, x_max, bisections, ladder):
+def _max_x(rows, delta, alpha_low, alpha_high, work, x_max, bisections, ladder):
     """SplitStage.max_x: (found, the largest admissible sdot^2); ``ladder`` the speeds tried
     for a first feasible one (np.geomspace(1e-4, MAX_X, 97))."""
-    if _feasible(rows, delta, 0.0, -np.inf, np.inf, alpha_low, alpha_high):
+    if _feasible(rows, delta, 0.0, -np.inf, np.inf, alpha_low, alpha_high, work):
         start = 0.0
     else:
         start = -1.0
         for x in ladder:
-            if _feasible(rows, delta, x, -np.inf, np.inf, alpha_low, alpha_high):
+            if _feasible(rows, delta, x, -np.inf, np.inf, alpha_low, alpha_high, work):
                 start = x
                 break
         if start < 0.0:
             return False, 0.0
-    outside = _upper_bracket(rows, delta, start, alpha_low, alpha_high, x_max)
-    return True, _boundary(rows, delta, start, outside, -np.inf, np.inf, alpha_low, alpha_high, bisections)
+    outside = _upper_bracket(rows, delta, start, alpha_low, alpha_high, work, x_max)
+    return True, _boundary(rows, delta, start, outside, -np.inf, np.inf, alpha_low, alpha_high, work, bisections)
 
 
 @njit(cache=True, error_model="numpy")
-def _x_range(rows, delta, low_next, high_next, alpha_low, alpha_high, x_max, bisections, ladder):
+def _x_range(rows, delta, low_next, high_next, alpha_low, alpha_high, work, x_max, bisections, ladder):
     """SplitStage.x_range: (found, least, largest sdot^2 from which [low_next, high_next] is
     reachable)."""
     found_face, low, high = False, np.inf, -np.inf
@@ -103,32 +104,32 @@ def _x_range(rows, delta, low_next, high_next, alpha_low, alpha_high, x_max, bis
     for j in range(2):
         if j == 1 and faces[1] == faces[0]:
             break
-        result = old_kernels.extremes_on_line(rows, delta, faces[j], 0.0, np.inf, alpha_low, alpha_high)
+        result = old_kernels.extremes_on_line(rows, delta, faces[j], 0.0, np.inf, alpha_low, alpha_high, work)
         if result[0]:
             found_face = True
             low, high = min(low, result[1]), max(high, result[2])
     if not found_face:
-        found, top = _max_x(rows, delta, alpha_low, alpha_high, x_max, bisections, ladder)
-        if not found or not _feasible(rows, delta, top, low_next, high_next, alpha_low, alpha_high):
+        found, top = _max_x(rows, delta, alpha_low, alpha_high, work, x_max, bisections, ladder)
+        if not found or not _feasible(rows, delta, top, low_next, high_next, alpha_low, alpha_high, work):
             return False, 0.0, 0.0
         low = high = top
-    if _feasible(rows, delta, high + 1e-9 * max(1.0, high), low_next, high_next, alpha_low, alpha_high):
-        outside = _upper_bracket(rows, delta, high, alpha_low, alpha_high, x_max)
-        high = _boundary(rows, delta, high, outside, low_next, high_next, alpha_low, alpha_high, bisections)
+    if _feasible(rows, delta, high + 1e-9 * max(1.0, high), low_next, high_next, alpha_low, alpha_high, work):
+        outside = _upper_bracket(rows, delta, high, alpha_low, alpha_high, work, x_max)
+        high = _boundary(rows, delta, high, outside, low_next, high_next, alpha_low, alpha_high, work, bisections)
     if low > 0.0 and _feasible(rows, delta, max(0.0, low - 1e-9 * max(1.0, low)), low_next, high_next,
-                               alpha_low, alpha_high):
-        if _feasible(rows, delta, 0.0, low_next, high_next, alpha_low, alpha_high):
+                               alpha_low, alpha_high, work):
+        if _feasible(rows, delta, 0.0, low_next, high_next, alpha_low, alpha_high, work):
             low = 0.0
         else:
-            low = _boundary(rows, delta, low, 0.0, low_next, high_next, alpha_low, alpha_high, bisections)
+            low = _boundary(rows, delta, low, 0.0, low_next, high_next, alpha_low, alpha_high, work, bisections)
     return True, low, high
 
 
 @njit(cache=True, error_model="numpy")
-def _split_at(rows, delta, x, u, alpha_low, alpha_high):
+def _split_at(rows, delta, x, u, alpha_low, alpha_high, work):
     """SplitStage.split_at: the admissible alpha for sddot u at sdot^2 x nearest the one OLD
     picks at its bound on u's side (NaN where none is admissible at x)."""
-    found, u_min, u_max, alpha_min, alpha_max = _u_bounds(rows, delta, x, -np.inf, np.inf, alpha_low, alpha_high)
+    found, u_min, u_max, alpha_min, alpha_max = _u_bounds(rows, delta, x, -np.inf, np.inf, alpha_low, alpha_high, work)
     if not found:
         return np.nan
     side = alpha_max if u >= 0.5 * (u_min + u_max) else alpha_min
@@ -140,12 +141,12 @@ def _split_at(rows, delta, x, u, alpha_low, alpha_high):
 def backward_pass(rows, deltas, x_end, alpha_low, alpha_high, x_max, bisections, ladder):
     """The controllable sets K (N + 1, 2) of sdot^2 over the stages ``rows`` (N + 1, 8, n) and
     the stage where they end (-1: none; N: x_end is not admissible at the last gridpoint)."""
-    N = rows.shape[0] - 1
+    N, work = rows.shape[0] - 1, old_kernels.workspace(rows.shape[2] + 1)
     K = np.full((N + 1, 2), x_end)
-    if not _u_bounds(rows[N], deltas[N], x_end, -np.inf, np.inf, alpha_low, alpha_high)[0]:
+    if not _u_bounds(rows[N], deltas[N], x_end, -np.inf, np.inf, alpha_low, alpha_high, work)[0]:
         return K, N
     for i in range(N - 1, -1, -1):
-        found, low, high = _x_range(rows[i], deltas[i], K[i + 1, 0], K[i + 1, 1], alpha_low, alpha_high, x_max,
+        found, low, high = _x_range(rows[i], deltas[i], K[i + 1, 0], K[i + 1, 1], alpha_low, alpha_high, work, x_max,
                                     bisections, ladder)
         if not found:
             return K, i
@@ -157,13 +158,13 @@ def backward_pass(rows, deltas, x_end, alpha_low, alpha_high, x_max, bisections,
 def forward_pass(rows, deltas, K, x_start, alpha_low, alpha_high):
     """sdot^2 (N + 1,), sddot (N,), the split of each stage (N,; NaN where none was found) and
     the stage where K was lost (-1: none), over the stages ``rows`` (N + 1, 8, n)."""
-    N = rows.shape[0] - 1
+    N, work = rows.shape[0] - 1, old_kernels.workspace(rows.shape[2] + 1)
     x, u, alpha = np.zeros(N + 1), np.zeros(N), np.full(N, np.nan)
     x[0] = min(max(x_start, K[0, 0]), K[0, 1])
     for i in range(N):
         delta = deltas[i]
         found, _, u_max, _, alpha_max = _u_bounds(rows[i], delta, x[i], K[i + 1, 0], K[i + 1, 1],
-                                                  alpha_low, alpha_high)
+                                                  alpha_low, alpha_high, work)
         if not found:
             return x, u, alpha, i
         x[i + 1] = min(max(x[i] + 2.0 * delta * u_max, K[i + 1, 0]), K[i + 1, 1])
@@ -171,17 +172,17 @@ def forward_pass(rows, deltas, K, x_start, alpha_low, alpha_high):
         # as reachability's: where K_{i+1}, not a limit, caps sddot, the split nearest the limit's
         cap = (K[i + 1, 1] - x[i]) / (2.0 * delta)
         clipped = abs(u[i] - u_max) > 1e-9 * max(1.0, abs(u_max)) or abs(u_max - cap) <= 1e-9 * max(1.0, abs(cap))
-        alpha[i] = _split_at(rows[i], delta, x[i], u[i], alpha_low, alpha_high) if clipped else alpha_max
+        alpha[i] = _split_at(rows[i], delta, x[i], u[i], alpha_low, alpha_high, work) if clipped else alpha_max
     return x, u, alpha, -1
 
 
 @njit(cache=True, error_model="numpy")
 def switching_interval(stages, i, x):
     """_Integrator.u_bounds over split stages ``stages`` = (rows, deltas, alpha_low, alpha_high,
-    tops, x_max, bisections, ladder): SplitStage.u_bounds(x)'s least and largest sddot at
+    tops, x_max, bisections, ladder, work): SplitStage.u_bounds(x)'s least and largest sddot at
     gridpoint i and sdot^2 x >= 0, NaN and NaN if none."""
-    rows, deltas, alpha_low, alpha_high = stages[0], stages[1], stages[2], stages[3]
-    found, u_min, u_max, _, _ = _u_bounds(rows[i], deltas[i], x, -np.inf, np.inf, alpha_low, alpha_high)
+    rows, deltas, alpha_low, alpha_high, work = stages[0], stages[1], stages[2], stages[3], stages[8]
+    found, u_min, u_max, _, _ = _u_bounds(rows[i], deltas[i], x, -np.inf, np.inf, alpha_low, alpha_high, work)
     return (u_min, u_max) if found else (np.nan, np.nan)
 
 
@@ -189,9 +190,9 @@ def switching_interval(stages, i, x):
 def switching_top(stages, j):
     """_Integrator.mvc over split stages: SplitStage.max_x of gridpoint j, -inf if none;
     remembered in ``tops`` (NaN: not yet asked)."""
-    rows, deltas, alpha_low, alpha_high, tops, x_max, bisections, ladder = stages
+    rows, deltas, alpha_low, alpha_high, tops, x_max, bisections, ladder, work = stages
     if np.isnan(tops[j]):
-        found, top = _max_x(rows[j], deltas[j], alpha_low, alpha_high, x_max, bisections, ladder)
+        found, top = _max_x(rows[j], deltas[j], alpha_low, alpha_high, work, x_max, bisections, ladder)
         tops[j] = top if found else -np.inf
     return tops[j]
 
@@ -205,8 +206,8 @@ def switching_meet(rows, deltas, alpha_low, alpha_high, x_max, bisections, ladde
     (:func:`~cmms_drake.switching_kernels.switching_meet_of` :func:`switching_interval` and
     :func:`switching_top`, each stage's MVC found where a curve asks for it; see there for what
     it returns)."""
-    tops = np.full(rows.shape[0], np.nan)
-    stages = (rows, deltas, alpha_low, alpha_high, tops, x_max, bisections, ladder)
+    tops, work = np.full(rows.shape[0], np.nan), old_kernels.workspace(rows.shape[2] + 1)
+    stages = (rows, deltas, alpha_low, alpha_high, tops, x_max, bisections, ladder, work)
     return _switching_meet(stages, s, x_start, x_end)
 
 
@@ -214,7 +215,7 @@ def switching_meet(rows, deltas, alpha_low, alpha_high, x_max, bisections, ladde
 def splits_at(rows, deltas, x, u, alpha_low, alpha_high):
     """SplitStage.split_at of each stage i < N at (max(x_i, 0), u_i): (N,), NaN where none
     (switching's _alphas over the stages ``rows`` (N + 1, 8, n), x (N + 1,), u (N,))."""
-    alpha = np.empty(u.size)
+    alpha, work = np.empty(u.size), old_kernels.workspace(rows.shape[2] + 1)
     for i in range(u.size):
-        alpha[i] = _split_at(rows[i], deltas[i], max(x[i], 0.0), u[i], alpha_low, alpha_high)
+        alpha[i] = _split_at(rows[i], deltas[i], max(x[i], 0.0), u[i], alpha_low, alpha_high, work)
     return alpha

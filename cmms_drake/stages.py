@@ -103,13 +103,19 @@ class SplitStage:
         """The rows stacked, (8, n): the compiled kernels' argument."""
         return np.array(self.rows, dtype=float)
 
+    def _work(self):
+        """A new :func:`~cmms_drake.old_kernels.workspace` for one search over these rows (one a
+        search: a stage may be asked from several threads)."""
+        return old_kernels.workspace(self._rows.shape[1] + 1)
+
     def _extremes_at_speed(self, x, low=-np.inf, high=np.inf):
         """OLD's extreme sddot within [low, high] at sdot^2 = x (:class:`~cmms_drake.old.LoadSplitBounds`), or None."""
-        return _bounds(old_kernels.extremes_at_speed(self._rows, x, low, high, *self.alpha_range))
+        return _bounds(old_kernels.extremes_at_speed(self._rows, x, low, high, *self.alpha_range, self._work()))
 
     def _extremes_on_line(self, k, low=-np.inf, high=np.inf):
         """OLD's extreme sdot^2 within [low, high] on the line x + 2 delta u = k, or None."""
-        return _bounds(old_kernels.extremes_on_line(self._rows, self.delta, k, low, high, *self.alpha_range))
+        return _bounds(old_kernels.extremes_on_line(self._rows, self.delta, k, low, high, *self.alpha_range,
+                                                    self._work()))
 
     def _split_near(self, x, u, side):
         """The admissible split for sddot u at sdot^2 x nearest ``side``, or ``side``."""

@@ -187,14 +187,15 @@ def test_stage_questions_agree(case):
         rows = old.stacked(problem.split_rows(problem.dynamics.evaluate(s), line),
                            old.sheared(problem.split_rows(problem.dynamics.evaluate(s + delta), line), delta))
         arrays = np.array(rows)
+        work = old_kernels.workspace(arrays.shape[1] + 1)  # (one for all the searches, as a pass's)
         for x, k, low, high in zip(rng.uniform(0.0, 30.0, 8), rng.uniform(0.0, 30.0, 8),
                                    rng.uniform(-200.0, 0.0, 8), rng.uniform(0.0, 200.0, 8)):
             for bounds in ((-np.inf, np.inf), (low, high)):
                 assert_same(old.optimal_load_distribution(old.bounded(old.at_speed(rows, x), *bounds), alpha_range),
-                            old_kernels.extremes_at_speed(arrays, x, *bounds, *alpha_range))
+                            old_kernels.extremes_at_speed(arrays, x, *bounds, *alpha_range, work))
                 assert_same(old.optimal_load_distribution(old.bounded(old.on_line(rows, delta, k), *bounds),
                                                           alpha_range),
-                            old_kernels.extremes_on_line(arrays, delta, k, *bounds, *alpha_range))
+                            old_kernels.extremes_on_line(arrays, delta, k, *bounds, *alpha_range, work))
             for u in (low, 0.5 * (low + high), high):
                 assert_same(old.alpha_interval(old.at_speed(rows, x), u, alpha_range),
                             old_kernels.alphas_at_speed(arrays, x, u, *alpha_range))
