@@ -119,6 +119,14 @@ class CmmsProblem:
         found = circuits.circuits(rows)
         return (rows, found) if found.complete.all() else None
 
+    def lpp_torque_ratios(self, coefficients, x, u):
+        """LPP's least torque ratios (:func:`~cmms_drake.circuits.torque_ratios_at`: ratio and
+        joint, each (m,)) at the points of ``coefficients``, one motion x = sdot^2, u = sddot
+        (m,) each, without keeping their circuits; None where the LP must answer (see
+        :meth:`lpp_circuits`)."""
+        rows = self.lpp_rows(coefficients)
+        return None if rows is None else circuits.torque_ratios_at(rows, x, u)
+
     def wrenches_exist(self, s, sdot, u):
         """Whether wrenches within the internal-force limits supply the object's motion at s,
         sdot (1/s), sddot = u (1/s^2) (each (m,); torques free): (m,) bool, from the circuits of

@@ -298,33 +298,64 @@ def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower,
     sums = np.empty((6, m, C))
     values, largest, circuit = np.empty((size, m)), np.empty(m), np.empty((6, m))
     for c in range(C):
-        largest[:] = 0.0
-        for k in range(size):
-            sign, minor = (1.0 if k % 2 == 0 else -1.0), minors[index[c, k]]
-            for point in range(m):
-                value = sign * minor[point]
-                values[k, point] = value
-                largest[point] = max(largest[point], abs(value))
-        circuit[:] = 0.0
-        for k in range(size):
-            row = support[c, k]
-            joint, low, high = torque[row] >= 0, lower[row], upper[row]
-            for point in range(m):
-                if largest[point] <= MINOR_TOLERANCE:
-                    continue  # (rank < r: no circuit, its sums 0)
-                w = values[k, point] / largest[point] * scale[row, point]
-                circuit[0, point] += w * offset[row, point]
-                circuit[1, point] += w * u_coef[row, point]
-                circuit[2, point] += w * x_coef[row, point]
-                if joint:
-                    circuit[3, point] += abs(w) * high
-                elif w != 0.0:
-                    circuit[4, point] += min(w * low, w * high)
-                    circuit[5, point] += max(w * low, w * high)
+        _circuit_sums(c, minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque, values, largest,
+                      circuit)
         for sum_ in range(6):
             for point in range(m):
                 sums[sum_, point, c] = circuit[sum_, point]
     return sums
+
+
+@njit(cache=True)
+def _circuit_sums(c, minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque, values, largest,
+                  circuit):
+    """Circuit c's six sums at every point into ``circuit`` (6, m) (:func:`_circuit_terms`;
+    ``values`` (r + 1, m) and ``largest`` (m,) are work space)."""
+    m, size = minors.shape[1], index.shape[1]
+    largest[:] = 0.0
+    for k in range(size):
+        sign, minor = (1.0 if k % 2 == 0 else -1.0), minors[index[c, k]]
+        for point in range(m):
+            value = sign * minor[point]
+            values[k, point] = value
+            largest[point] = max(largest[point], abs(value))
+    circuit[:] = 0.0
+    for k in range(size):
+        row = support[c, k]
+        joint, low, high = torque[row] >= 0, lower[row], upper[row]
+        for point in range(m):
+            if largest[point] <= MINOR_TOLERANCE:
+                continue  # (rank < r: no circuit, its sums 0)
+            w = values[k, point] / largest[point] * scale[row, point]
+            circuit[0, point] += w * offset[row, point]
+            circuit[1, point] += w * u_coef[row, point]
+            circuit[2, point] += w * x_coef[row, point]
+            if joint:
+                circuit[3, point] += abs(w) * high
+            elif w != 0.0:
+                circuit[4, point] += min(w * low, w * high)
+                circuit[5, point] += max(w * low, w * high)
+
+
+@njit(cache=True)
+def _circuit_ratios(minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque, x, u):
+    """:func:`_ratios` of the circuits :func:`_circuit_terms` would make, at one motion x, u
+    (m,) a point, each circuit's sums made and asked in turn and not kept: (ratio, best) (m,)."""
+    m, C, size = minors.shape[1], index.shape[0], index.shape[1]
+    largest_rho, best = np.full(m, -np.inf), np.zeros(m, dtype=np.int64)
+    values, largest, circuit = np.empty((size, m)), np.empty(m), np.empty((6, m))
+    for c in range(C):
+        _circuit_sums(c, minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque, values, largest,
+                      circuit)
+        for point in range(m):
+            rho = _rho(circuit[0, point], circuit[1, point], circuit[2, point], circuit[3, point], circuit[4, point],
+                       circuit[5, point], x[point], u[point])
+            if rho > largest_rho[point]:
+                largest_rho[point], best[point] = rho, c
+    ratio = np.empty(m)
+    for point in range(m):
+        ratio[point] = max(largest_rho[point], 0.0)
+    return ratio, best
 
 
 def take(rows, found, index):
@@ -476,6 +507,30 @@ def torque_ratios(rows, found, x, u):
     return ratio, _bound_joints(found.minors, found.index, found.support, found.scale, rows.torque, rows.upper, best)
 
 
+def torque_ratios_at(rows, x, u):
+    """:func:`torque_ratios` at the m points of ``rows`` themselves, one motion x, u (m,) each,
+    without the :class:`Circuits`: each circuit's sums are asked as they are made, and only each
+    point's least ratio, its circuit and their minors are kept (a plan's check at its stages'
+    middles, which asks its circuits nothing else). None where G has rank < r at some point
+    (its circuits are smaller sets: the LP must answer).
+
+    Returns:
+        ratio (m,) and the joint (m,) of a torque row at its bound at the optimum (-1 if none).
+    """
+    m, count, rank = rows.G.shape
+    support, index, members, drops, starts = _subsets(count, rank)
+    scale, unit_G, *by_row = _point_last(*(np.ascontiguousarray(values) for values in (
+        rows.G, rows.offset, rows.u_coef, rows.x_coef)))
+    minors = _minors(unit_G, members, drops, starts)[starts[rank]:]  # (T_r, m)
+    if not (np.abs(minors).max(axis=0) > MINOR_TOLERANCE).all():
+        return None
+    x, u = (np.ascontiguousarray(values, dtype=float) for values in (x, u))
+    if support.shape[0] == 0:
+        return np.zeros(m), np.full(m, -1)
+    ratio, best = _circuit_ratios(minors, index, support, *by_row, rows.lower, rows.upper, rows.torque, x, u)
+    return ratio, _bound_joints(minors.T, index, support, scale, rows.torque, rows.upper, best)
+
+
 @njit(cache=True)
 def _bound_joints(minors, index, support, scale, torque, upper, best):
     """The joint (m,) whose torque row weighs most, |lambda_j| tau_j^+, in the circuit ``best``
@@ -526,21 +581,27 @@ def _outside(value, low, high):
 
 @njit(cache=True)
 def _ratios(offset, u_coef, x_coef, per_ratio, low, high, x, u):
-    """:func:`_least_ratios` over circuits' sums (m, C >= 1): each circuit asks rho of its value
-    v = offset + u_coef u + x_coef x, (max(v - high, low - v)) / per_ratio, or where it has no
-    torque rows (per_ratio 0) inf if v is outside [low, high] by more than the tolerance, else 0
-    (NaN counts as 0). The largest (the first of equals) and its circuit, rho at least 0."""
+    """:func:`_least_ratios` over circuits' sums (m, C >= 1): each circuit's rho (:func:`_rho`);
+    the largest (the first of equals) and its circuit, rho at least 0."""
     m, C = offset.shape
     ratio, best = np.empty(m), np.empty(m, dtype=np.int64)
     for point in range(m):
         largest, chosen = -np.inf, 0
         for c in range(C):
-            value = offset[point, c] + u_coef[point, c] * u[point] + x_coef[point, c] * x[point]
-            over, beyond = _outside(value, low[point, c], high[point, c])
-            rho = over / per_ratio[point, c] if per_ratio[point, c] > 0.0 else np.inf if beyond else 0.0
-            if rho != rho:
-                rho = 0.0
+            rho = _rho(offset[point, c], u_coef[point, c], x_coef[point, c], per_ratio[point, c], low[point, c],
+                       high[point, c], x[point], u[point])
             if rho > largest:
                 largest, chosen = rho, c
         ratio[point], best[point] = max(largest, 0.0), chosen
     return ratio, best
+
+
+@njit(cache=True)
+def _rho(offset, u_coef, x_coef, per_ratio, low, high, x, u):
+    """A circuit's least torque ratio at sdot^2 = x, sddot = u: its value v = offset + u_coef u
+    + x_coef x, (max(v - high, low - v)) / per_ratio, or where it has no torque rows (per_ratio
+    0) inf if v is outside [low, high] by more than the tolerance, else 0 (NaN counts as 0)."""
+    value = offset + u_coef * u + x_coef * x
+    over, beyond = _outside(value, low, high)
+    rho = over / per_ratio if per_ratio > 0.0 else np.inf if beyond else 0.0
+    return 0.0 if rho != rho else rho

@@ -146,6 +146,22 @@ def test_torque_ratios_equal_the_lp(problem):
         assert _close(excess[joints[k]], ratios[k], 1e-6) or found[0] == 0.0
 
 
+def test_torque_ratios_at_their_own_points_equal_those_of_the_circuits(problem):
+    """torque_ratios_at (the check's route: no Circuits kept) gives the ratios and joints of
+    torque_ratios over the same points' circuits, bit for bit, and refuses rank-deficient rows."""
+    rng = np.random.default_rng(5)
+    s = np.sort(rng.uniform(0.0, 1.0, 30))
+    coefficients = problem.dynamics.evaluate_many(s)
+    x, u = rng.uniform(0.0, 60.0, s.size), rng.uniform(-150.0, 150.0, s.size)
+    ratios, joints = circuits.torque_ratios(*problem.lpp_circuits(coefficients), x, u)
+    at = problem.lpp_torque_ratios(coefficients, x, u)
+    np.testing.assert_array_equal(at[0], ratios)
+    np.testing.assert_array_equal(at[1], joints)
+    assert np.isinf(ratios).any() or np.ptp(ratios) > 0.0  # (motions inside and outside the limits)
+    rows = problem.lpp_rows(coefficients)
+    assert circuits.torque_ratios_at(rows._replace(G=np.zeros_like(rows.G)), x, u) is None
+
+
 def _existence_as_the_lp_finds(problem, seed, x_max, u_max):
     """problem.wrenches_exist at 60 random motions against the LP's verdicts, which it returns."""
     rng = np.random.default_rng(seed)
