@@ -119,13 +119,18 @@ class CmmsProblem:
         found = circuits.circuits(rows)
         return (rows, found) if found.complete.all() else None
 
-    def lpp_torque_ratios(self, coefficients, x, u):
-        """LPP's least torque ratios (:func:`~cmms_drake.circuits.torque_ratios_at`: ratio and
-        joint, each (m,)) at the points of ``coefficients``, one motion x = sdot^2, u = sddot
-        (m,) each, without keeping their circuits; None where the LP must answer (see
-        :meth:`lpp_circuits`)."""
+    def lpp_torque_ratios(self, coefficients, index, x, u):
+        """LPP's least torque ratios and the joints at their bounds (each (k,)) at k samples of
+        the points of ``coefficients``: sample j at point ``index[j]``, moving at x = sdot^2 and
+        u = sddot (each (k,)). From the circuits made for those points where they were (the
+        stages' gridpoints), else each circuit asked as its sums are made
+        (:func:`~cmms_drake.circuits.torque_ratios_at`: nothing is kept); None where the LP must
+        answer (see :meth:`lpp_circuits`)."""
+        if coefficients.made((self, "lpp circuits")):
+            found = self.lpp_circuits(coefficients)
+            return None if found is None else circuits.torque_ratios(*circuits.take(*found, index), x, u)
         rows = self.lpp_rows(coefficients)
-        return None if rows is None else circuits.torque_ratios_at(rows, x, u)
+        return None if rows is None else circuits.torque_ratios_at(circuits.take_rows(rows, index), x, u)
 
     def wrenches_exist(self, s, sdot, u):
         """Whether wrenches within the internal-force limits supply the object's motion at s,

@@ -361,12 +361,22 @@ def _circuit_ratios(minors, index, support, scale, offset, u_coef, x_coef, lower
 def take(rows, found, index):
     """The :class:`SlabRows` and :class:`Circuits` of m points at the points ``index`` (k,)
     (repeats allowed; ``index`` 0 .. m - 1 in order gives them as they are, uncopied)."""
-    if index.size == found.complete.size and np.array_equal(index, np.arange(index.size)):
+    if _in_order(index, found.complete.size):
         return rows, found
-    pointwise = lambda values, fields: values._replace(**{name: getattr(values, name)[index] for name in fields})
-    return (pointwise(rows, ("offset", "u_coef", "x_coef", "G")),
-            pointwise(found, ("complete", "offset", "u_coef", "x_coef", "per_ratio", "low", "high", "minors",
-                              "scale")))
+    return take_rows(rows, index), found._replace(**{name: getattr(found, name)[index] for name in (
+        "complete", "offset", "u_coef", "x_coef", "per_ratio", "low", "high", "minors", "scale")})
+
+
+def take_rows(rows, index):
+    """The :class:`SlabRows` of m points at the points ``index`` (k,) (as :func:`take`)."""
+    if _in_order(index, rows.offset.shape[0]):
+        return rows
+    return rows._replace(**{name: getattr(rows, name)[index] for name in ("offset", "u_coef", "x_coef", "G")})
+
+
+def _in_order(index, m):
+    """Whether ``index`` is 0 .. m - 1 in order."""
+    return index.size == m and np.array_equal(index, np.arange(m))
 
 
 def half_planes(rows, found, kinematic=None):
@@ -510,9 +520,9 @@ def torque_ratios(rows, found, x, u):
 def torque_ratios_at(rows, x, u):
     """:func:`torque_ratios` at the m points of ``rows`` themselves, one motion x, u (m,) each,
     without the :class:`Circuits`: each circuit's sums are asked as they are made, and only each
-    point's least ratio, its circuit and their minors are kept (a plan's check at its stages'
-    middles, which asks its circuits nothing else). None where G has rank < r at some point
-    (its circuits are smaller sets: the LP must answer).
+    point's least ratio, its circuit and their minors are kept (a plan's checks between its
+    gridpoints, which ask the circuits there nothing else). None where G has rank < r at some
+    point (its circuits are smaller sets: the LP must answer).
 
     Returns:
         ratio (m,) and the joint (m,) of a torque row at its bound at the optimum (-1 if none).

@@ -154,6 +154,10 @@ class CoefficientSeries(Sequence):
             self._derived[key] = make()
         return self._derived[key]
 
+    def made(self, key):
+        """Whether :meth:`derived` has made the quantity of ``key`` for this series."""
+        return key in self._derived
+
     def __len__(self):
         return self.s.shape[0]
 

@@ -232,14 +232,9 @@ class Plan:
             excess = np.abs(self._split_torques(unique.take(index), sdot, u, stage)) / self.problem.torque_limits
             joints = np.argmax(excess, axis=1)
             return excess[np.arange(sdot.size), joints], joints
-        if index.size == len(unique) and np.array_equal(index, np.arange(index.size)):  # (each sample its point)
-            found = self.problem.lpp_torque_ratios(unique, sdot ** 2, u)
-            if found is not None:
-                return found[0], np.maximum(found[1], 0)
-        found = self.problem.lpp_circuits(unique)
+        found = self.problem.lpp_torque_ratios(unique, index, sdot ** 2, u)
         if found is not None:
-            ratios, joints = circuits.torque_ratios(*circuits.take(*found, index), sdot ** 2, u)
-            return ratios, np.maximum(joints, 0)
+            return found[0], np.maximum(found[1], 0)
         program = self.problem.torque_ratio_program()
         ratios, joints = np.full(sdot.size, np.inf), np.zeros(sdot.size, dtype=int)
         for k, c in enumerate(unique.take(index)):

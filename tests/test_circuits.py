@@ -147,19 +147,25 @@ def test_torque_ratios_equal_the_lp(problem):
 
 
 def test_torque_ratios_at_their_own_points_equal_those_of_the_circuits(problem):
-    """torque_ratios_at (the check's route: no Circuits kept) gives the ratios and joints of
-    torque_ratios over the same points' circuits, bit for bit, and refuses rank-deficient rows."""
+    """torque_ratios_at (the checks' route: no Circuits kept) gives the ratios and joints of
+    torque_ratios over the same points' circuits, bit for bit, at each point once and at
+    samples that share points; and refuses rank-deficient rows."""
     rng = np.random.default_rng(5)
     s = np.sort(rng.uniform(0.0, 1.0, 30))
-    coefficients = problem.dynamics.evaluate_many(s)
-    x, u = rng.uniform(0.0, 60.0, s.size), rng.uniform(-150.0, 150.0, s.size)
-    ratios, joints = circuits.torque_ratios(*problem.lpp_circuits(coefficients), x, u)
-    at = problem.lpp_torque_ratios(coefficients, x, u)
-    np.testing.assert_array_equal(at[0], ratios)
-    np.testing.assert_array_equal(at[1], joints)
+    x, u = rng.uniform(0.0, 60.0, 45), rng.uniform(-150.0, 150.0, 45)
+    for index in (np.arange(30), rng.integers(0, 30, 45)):
+        fresh = problem.dynamics.evaluate_many(s)  # (a series whose circuits are not made yet)
+        at = problem.lpp_torque_ratios(fresh, index, x[:index.size], u[:index.size])
+        assert not fresh.made((problem, "lpp circuits"))
+        ratios, joints = circuits.torque_ratios(*circuits.take(*problem.lpp_circuits(fresh), index), x[:index.size],
+                                                u[:index.size])
+        np.testing.assert_array_equal(at[0], ratios)
+        np.testing.assert_array_equal(at[1], joints)
+        again = problem.lpp_torque_ratios(fresh, index, x[:index.size], u[:index.size])  # (now from the circuits)
+        np.testing.assert_array_equal(again[0], ratios)
     assert np.isinf(ratios).any() or np.ptp(ratios) > 0.0  # (motions inside and outside the limits)
-    rows = problem.lpp_rows(coefficients)
-    assert circuits.torque_ratios_at(rows._replace(G=np.zeros_like(rows.G)), x, u) is None
+    rows = problem.lpp_rows(fresh)
+    assert circuits.torque_ratios_at(rows._replace(G=np.zeros_like(rows.G)), x[:30], u[:30]) is None
 
 
 def _existence_as_the_lp_finds(problem, seed, x_max, u_max):
