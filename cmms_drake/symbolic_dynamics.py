@@ -553,13 +553,12 @@ def _path_wrenches(R, V1, V2, frames, inertia, mass, gravity, sdot, sddot):
     about its centre of mass, its mass (kg) and gravity (3,), m/s^2: P in the order of
     operations of :func:`~cmms_drake.dynamics.required_wrench`, Lambda P in that of the einsum
     over Lambda's (m, 6, 6) it stands for."""
-    moments = _object_moments(R, V1, V2, inertia)
+    H, c_v, c_g = _object_terms(R, V1, V2, inertia, mass, gravity)
     out, P = np.empty((R.shape[0], 6)), np.empty(6)
     for k in range(R.shape[0]):
         u, x = sddot[k], sdot[k] * sdot[k]
-        for i in range(3):
-            P[i] = moments[k, i, 0] * u + moments[k, i, 1] * x + 0.0
-            P[3 + i] = mass * V1[k, 3 + i] * u + mass * V2[k, 3 + i] * x + -mass * gravity[i]
+        for i in range(6):
+            P[i] = H[k, i] * u + c_v[k, i] * x + c_g[k, i]
         for i in range(3):  # Lambda = [[0, E], [E, 0]], E the frame's rows: forces first
             e0, e1, e2 = frames[k, i, 0], frames[k, i, 1], frames[k, i, 2]
             # (Lambda P as numpy's einsum sums its six terms: the even and the odd ones apart)

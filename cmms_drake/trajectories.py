@@ -16,7 +16,6 @@ import numpy as np
 from numba import njit
 from pydrake.trajectories import PiecewisePolynomial
 
-from cmms_drake import circuits
 from cmms_drake.dynamics import CoefficientSeries
 from cmms_drake.errors import CmmsError, check_finite, plain
 from cmms_drake.kinematic_limits import kinematic_ratios
