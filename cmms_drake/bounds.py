@@ -126,6 +126,11 @@ class CmmsProblem:
         stages' gridpoints), else each circuit asked as its sums are made
         (:func:`~cmms_drake.circuits.torque_ratios_at`: nothing is kept); None where the LP must
         answer (see :meth:`lpp_circuits`)."""
+        index = np.asarray(index)
+        if index.ndim != 1 or index.dtype.kind not in "iu" or (index.size and not (
+                0 <= index.min() and index.max() < len(coefficients))):
+            raise CmmsError(f"index must be the samples' points, whole numbers in [0, {len(coefficients)}), "
+                            f"got {plain(index)}")
         if coefficients.made((self, "lpp circuits")):
             found = self.lpp_circuits(coefficients)
             return None if found is None else circuits.torque_ratios(*circuits.take(*found, index), x, u)

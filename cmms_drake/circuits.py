@@ -32,6 +32,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from cmms_drake.errors import CmmsError, plain, real_array
 from cmms_drake.kinematic_limits import kinematic_rows
 
 #: Singular values of G below this share of its largest are taken as zero (its rank).
@@ -253,14 +254,22 @@ def circuit_count(rows):
 
 def circuits(rows):
     """The :class:`Circuits` of the slab rows' G (their minors on rows scaled to unit G norm)."""
+    support, index, scale, by_row, minors, complete = _scaled_minors(rows)
+    sums = _circuit_terms(minors, index, support, *by_row, rows.lower, rows.upper, rows.torque)
+    return Circuits(support, complete, *sums, minors.T, index, scale)
+
+
+def _scaled_minors(rows):
+    """What the circuits of the slab rows are made from: their supports and minors' indices
+    (:func:`_subsets`), the rows' unit scale (m, rows), the scale, offset, u_coef and x_coef
+    with the points last (:func:`_point_last`), the rank-r minors (T_r, m) of the scaled rows
+    and whether each point's G has rank r (m,) (rows == r: the one minor, det G)."""
     m, count, rank = rows.G.shape
     support, index, members, drops, starts = _subsets(count, rank)
     scale, unit_G, *by_row = _point_last(*(np.ascontiguousarray(values) for values in (
         rows.G, rows.offset, rows.u_coef, rows.x_coef)))
-    minors = _minors(unit_G, members, drops, starts)[starts[rank]:]  # (T_r, m)
-    complete = np.abs(minors).max(axis=0) > MINOR_TOLERANCE  # (rows == r: the one minor, det G)
-    sums = _circuit_terms(minors, index, support, *by_row, rows.lower, rows.upper, rows.torque)
-    return Circuits(support, complete, *sums, minors.T, index, scale)
+    minors = _minors(unit_G, members, drops, starts)[starts[rank]:]
+    return support, index, scale, by_row, minors, np.abs(minors).max(axis=0) > MINOR_TOLERANCE
 
 
 @njit(cache=True)
@@ -511,6 +520,7 @@ def torque_ratios(rows, found, x, u):
     Returns:
         ratio (m,) and the joint (m,) of a torque row at its bound at the optimum (-1 if none).
     """
+    x, u = _motions(x, u, found.offset.shape[0])
     ratio, best = _least_ratios(found, x, u)
     if best is None:
         return ratio, np.full(x.size, -1)
@@ -527,14 +537,11 @@ def torque_ratios_at(rows, x, u):
     Returns:
         ratio (m,) and the joint (m,) of a torque row at its bound at the optimum (-1 if none).
     """
-    m, count, rank = rows.G.shape
-    support, index, members, drops, starts = _subsets(count, rank)
-    scale, unit_G, *by_row = _point_last(*(np.ascontiguousarray(values) for values in (
-        rows.G, rows.offset, rows.u_coef, rows.x_coef)))
-    minors = _minors(unit_G, members, drops, starts)[starts[rank]:]  # (T_r, m)
-    if not (np.abs(minors).max(axis=0) > MINOR_TOLERANCE).all():
+    m = rows.G.shape[0]
+    x, u = _motions(x, u, m)
+    support, index, scale, by_row, minors, complete = _scaled_minors(rows)
+    if not complete.all():
         return None
-    x, u = (np.ascontiguousarray(values, dtype=float) for values in (x, u))
     if support.shape[0] == 0:
         return np.zeros(m), np.full(m, -1)
     ratio, best = _circuit_ratios(minors, index, support, *by_row, rows.lower, rows.upper, rows.torque, x, u)
@@ -569,14 +576,29 @@ def _bound_joints(minors, index, support, scale, torque, upper, best):
     return joints
 
 
+def _motions(x, u, m):
+    """sdot^2 and sddot of m samples as contiguous float arrays (m,) (non-finite values stay: the
+    ratios make inf or 0 of them), or the package's error where they are not m numbers each (the
+    compiled ratios index them by the samples' points)."""
+    arrays = []
+    for name, values in (("x", x), ("u", u)):
+        try:
+            array = np.ascontiguousarray(real_array(values))
+        except (TypeError, ValueError):
+            array = None
+        if array is None or array.shape != (m,):
+            raise CmmsError(f"{name} must be {m} numbers (one a sample), got {plain(values)}")
+        arrays.append(array)
+    return arrays
+
+
 def _least_ratios(found, x, u):
     """The least ratio at each of m samples (:func:`torque_ratios`) and the circuit that bounds
     it there (m,; None if there are no circuits)."""
     if found.offset.shape[1] == 0:
         return np.zeros(x.size), None
     return _ratios(*(np.ascontiguousarray(values) for values in (
-        found.offset, found.u_coef, found.x_coef, found.per_ratio, found.low, found.high)),
-        np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(u, dtype=float))
+        found.offset, found.u_coef, found.x_coef, found.per_ratio, found.low, found.high)), x, u)
 
 
 @njit(cache=True)

@@ -390,6 +390,7 @@ class PathDynamics:
         needed where the symbolic route has the object's inertia (one compiled pass, cheaper
         than :meth:`evaluate_many`)."""
         s = check_path_parameters(np.atleast_1d(s))
+        sdot, sddot = (check_finite(name, values, s.shape) for name, values in (("sdot", sdot), ("sddot", sddot)))
         if self._symbolic is None:
             c = self.evaluate_many(s)
             return np.einsum("mij,mj->mi", c.path_frame, required_wrench(c, sdot, sddot))

@@ -279,6 +279,8 @@ def _y_rows(lower, upper, low, high, rows):
     filled in, the coefficients a0, a1, b0, b1 (rows 0 to 3) left for the caller (written
     element by element: an array assignment compiles numba's broadcasting)."""
     n = lower.size
+    if rows.shape[1] != n + 1:  # (wider, its last columns would be rows of another search)
+        raise ValueError("the workspace is not one for these rows: workspace(n + 1) for a stage's n rows")
     for r in range(n):
         rows[4, r], rows[5, r] = lower[r], upper[r]
     bounded = np.isfinite(low) or np.isfinite(high)

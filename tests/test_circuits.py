@@ -168,6 +168,23 @@ def test_torque_ratios_at_their_own_points_equal_those_of_the_circuits(problem):
     assert circuits.torque_ratios_at(rows._replace(G=np.zeros_like(rows.G)), x[:30], u[:30]) is None
 
 
+def test_torque_ratios_refuse_samples_that_are_not_their_points(problem):
+    """Bad samples get the package's error, not a read past the points in compiled code."""
+    s = np.linspace(0.0, 1.0, 5)
+    coefficients = problem.dynamics.evaluate_many(s)
+    x, u = np.full(5, 1.0), np.zeros(5)
+    for bad, match in ((np.array([0, 1, 5]), "index must be"), (np.array([-1, 0]), "index must be"),
+                       (np.array([0.0, 1.0]), "index must be"), (np.zeros((2, 2), dtype=int), "index must be")):
+        with pytest.raises(CmmsError, match=match):
+            problem.lpp_torque_ratios(coefficients, bad, x[:bad.shape[0]], u[:bad.shape[0]])
+    with pytest.raises(CmmsError, match="x must be 5 numbers"):
+        problem.lpp_torque_ratios(coefficients, np.arange(5), x[:4], u)
+    with pytest.raises(CmmsError, match="u must be 5 numbers"):
+        circuits.torque_ratios_at(problem.lpp_rows(coefficients), x, "fast")
+    with pytest.raises(CmmsError, match="x must be 5 numbers"):
+        circuits.torque_ratios(*problem.lpp_circuits(coefficients), x[:3], u)
+
+
 def _existence_as_the_lp_finds(problem, seed, x_max, u_max):
     """problem.wrenches_exist at 60 random motions against the LP's verdicts, which it returns."""
     rng = np.random.default_rng(seed)

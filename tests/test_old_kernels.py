@@ -174,6 +174,20 @@ def test_paper_rows_agree(case, overrides):
             check(old.on_line(rows, delta, k), alpha_range)
 
 
+def test_a_workspace_for_other_rows_is_refused():
+    """A search's workspace holds its stage's rows and one more: another width would search rows
+    of another stage (or garbage) too."""
+    problem = CmmsProblem(paper_scenario("5.1"))
+    line, alpha_range = problem.share_line("old")
+    arrays = np.array(problem.split_rows(problem.dynamics.evaluate(0.5), line))
+    for rows in (arrays.shape[1], arrays.shape[1] + 2):
+        with pytest.raises(ValueError, match="workspace is not one for these rows"):
+            old_kernels.extremes_at_speed(arrays, 1.0, -np.inf, np.inf, *alpha_range, old_kernels.workspace(rows))
+    found = old_kernels.extremes_at_speed(arrays, 1.0, -np.inf, np.inf, *alpha_range,
+                                          old_kernels.workspace(arrays.shape[1] + 1))
+    assert_same(old.optimal_load_distribution(old.at_speed(old.StageRows(*arrays), 1.0), alpha_range), found)
+
+
 @pytest.mark.parametrize("case", ["5.1", "5.3"])
 def test_stage_questions_agree(case):
     """The planners' compiled questions (at a speed, on a line, the alphas of a chosen sddot)

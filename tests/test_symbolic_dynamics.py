@@ -175,6 +175,9 @@ def test_path_wrenches_equal_the_plants(make, path):
     close(compiled.path_wrenches(s, sdot, sddot), expected, "Lambda P")
     if path is not None:  # the bar turns: moments about the plane's normal
         assert np.abs(expected[:, 3:]).max() > 0.01
+    for bad in (dict(sdot=sdot[:3]), dict(sddot=np.full(40, np.nan))):
+        with pytest.raises(CmmsError, match=f"{next(iter(bad))} must be finite"):
+            compiled.path_wrenches(s, **{"sdot": sdot, "sddot": sddot, **bad})
 
 
 def test_functions_are_cached_by_the_arm_structure(tmp_path):
