@@ -17,8 +17,9 @@ J is the spatial-velocity Jacobian of the point of E at O (world frame, with res
 arm's velocities, which are its q-dots: revolute and prismatic joints), so J q' = V and
 J q'' = A - Jdot q' with V, A the object's [w; p'] and [w'; p''] (see
 :mod:`cmms_drake.pose_path`). The task rank r is J's generic rank: 6 for a spatial arm, 3 for a
-planar arm in its plane. q' = J^+ V and q'' = J^+ (A - Jdot q') are exact; a V or A outside J's
-range (a motion the arm cannot make) is an :class:`~cmms_drake.errors.UnreachableError`.
+planar arm in its plane. q' = J^+ V and q'' = J^+ (A - Jdot q') are exact (J^+ = J^-1, by LU, for
+six joints of a spatial task); a V or A outside J's range (a motion the arm cannot make) is an
+:class:`~cmms_drake.errors.UnreachableError`.
 
 Redundant arms (n > r) follow the minimum-norm rates: q(s) solves the ODE q' = J^+(q) V(s) from
 the inverse-kinematics solution at s = 0, and q'' is that q'(s)'s true s-derivative,
@@ -233,6 +234,13 @@ class _Task(NamedTuple):
     def margin(self):
         """sigma_r / sigma_1, shape (m,)."""
         return self.S[:, -1] / self.sigma_max
+
+    @staticmethod
+    def margins(J):
+        """sigma_r / sigma_1 (m,) of J (m, 6, n) of full rank r = min(6, n), without the SVD's
+        vectors."""
+        S = np.linalg.svd(J, compute_uv=False)
+        return S[:, -1] / S[:, 0]
 
     def out_of_range(self, y):
         """|y - J J^+ y| / (1 + |y|) (the part of y (m, 6) outside J's range): shape (m,)."""
@@ -500,7 +508,7 @@ class ContinuationJointPath:
             (q, dq, ddq), each shape (m, n): q (rad or m) with |pose error| <= 1e-12, q' = J^+ V
             (per unit s) and q'' its exact s-derivative (per unit s^2).
         """
-        points = self._evaluate(self._parameters(s))
+        points = self._evaluate(self._parameters(s), singularities=False)
         return points.q, points.dq, points.ddq
 
     def evaluate(self, s):
@@ -546,12 +554,12 @@ class ContinuationJointPath:
         s = np.zeros(1)
         target = self._path.evaluate_many(s)
         q = self._inverse_kinematics(target, nominal)
-        q, task, residual, ok = self._correct(q[None], target)
+        q, J, residual, ok = self._correct(q[None], target)
         if not ok[0]:
             raise UnreachableError(f"{self.name} cannot reach the object's pose at s = 0: Newton's method "
                                    f"from the IK solution stops at pose residual {residual[0]:.3g}")
-        self._basis = task.U[0]
-        return self._finish(s, q, task, target)
+        self._basis = _Task.of(J, self._rank).U[0]
+        return self._finish(s, q, J, target)
 
     def _inverse_kinematics(self, target, nominal):
         kin = self._kinematics
@@ -588,7 +596,7 @@ class ContinuationJointPath:
     def _correct(self, q, target):
         """Newton's method on the pose error from q (m, n) towards ``target`` (a PosePoint of m).
 
-        Returns (q, task at q, residual (m,), converged (m,)): minimum-norm steps J^+ e until
+        Returns (q, J (m, 6, n) at q, residual (m,), converged (m,)): minimum-norm steps J^+ e until
         |e| <= POSE_TOLERANCE; a point that moves more than MAX_CORRECTION fails.
         """
         q, start = q.copy(), q.copy()
@@ -608,21 +616,45 @@ class ContinuationJointPath:
             active = active[np.isfinite(drift) & (drift <= MAX_CORRECTION)]
             if not active.size:
                 break
-        return q, _Task.of(J, self._rank), residual, residual <= POSE_TOLERANCE
+        return q, J, residual, residual <= POSE_TOLERANCE
 
-    def _finish(self, s, q, task, target):
-        """The _Points at s (m,) of the corrected q with its derivatives."""
+    def _finish(self, s, q, J, target, singularities=True):
+        """The _Points at s (m,) of the corrected q (m, n) with its derivatives, J (m, 6, n) the
+        task Jacobians at q; their margins and signs (what the march's singularity checks read)
+        are NaN unless ``singularities``.
+
+        Where every J is square of full rank (n = r = 6) q' and q'' are LU solves, cheaper than
+        the SVD, and there is no range to check: an invertible J's range is all motions (the
+        check would compare V with itself up to rounding), and a singular one is only reached
+        where the margin waives the check. A J singular to LU takes the SVD's route."""
+        if self._rank == 6 == self.num_positions:
+            try:
+                return self._finish_square(s, q, J, target, singularities)
+            except np.linalg.LinAlgError:
+                pass
+        task = _Task.of(J, self._rank)
         self._check_range(task, target.V, s, "velocity V")
         dq = task.solve(target.V)
         rhs = target.A - self._kinematics.bias(q, dq)
         self._check_range(task, rhs, s, "acceleration A - Jdot q'")
         ddq = task.solve(rhs)
         if not self._redundant:
-            sign = np.sign(np.linalg.det(np.einsum("ir,min->mrn", self._basis, task.J)))
-            return _Points(s, q, dq, ddq, task.margin(), sign)
+            return _Points(s, q, dq, ddq, task.margin(), self._signs(J))
         rate = self._kinematics.jacobian_rate(q, dq)
         ddq += task.null_part(np.einsum("min,mi->mn", rate, task.solve_transposed(dq)))
         return _Points(s, q, dq, ddq, task.margin(), np.zeros(len(s)))
+
+    def _finish_square(self, s, q, J, target, singularities):
+        """:meth:`_finish` by LU for square J of full rank; raises LinAlgError if one is singular."""
+        dq = np.linalg.solve(J, target.V[..., None])[..., 0]
+        ddq = np.linalg.solve(J, (target.A - self._kinematics.bias(q, dq))[..., None])[..., 0]
+        if not singularities:
+            return _Points(s, q, dq, ddq, np.full(len(s), np.nan), np.full(len(s), np.nan))
+        return _Points(s, q, dq, ddq, _Task.margins(J), self._signs(J))
+
+    def _signs(self, J):
+        """The signs (m,) of det(U0^T J) for J (m, 6, n), n = r."""
+        return np.sign(np.linalg.det(np.einsum("ir,min->mrn", self._basis, J)))
 
     def _check_range(self, task, y, s, what):
         """UnreachableError unless y (m, 6) is in J's range where J is not singular (near a
@@ -652,10 +684,10 @@ class ContinuationJointPath:
         return start.q + h / 6.0 * (start.dq + 2.0 * k2 + 2.0 * k3 + k4)
 
     def _step(self, start, s):
-        """Predict from ``start`` and correct at s (m,): (q, task, target, residual, converged)."""
+        """Predict from ``start`` and correct at s (m,): (q, J, target, residual, converged)."""
         target = self._path.evaluate_many(s)
-        q, task, residual, ok = self._correct(self._predict(start, s), target)
-        return q, task, target, residual, ok
+        q, J, residual, ok = self._correct(self._predict(start, s), target)
+        return q, J, target, residual, ok
 
     def _follow(self, start, s_end):
         """The _Points at ``s_end`` continued from the single point ``start``, the step halved
@@ -664,9 +696,9 @@ class ContinuationJointPath:
         step = full
         while point.s[0] != s_end:
             s = np.array([s_end if abs(step) >= abs(s_end - point.s[0]) else point.s[0] + step])
-            q, task, target, residual, ok = self._step(point, s)
+            q, J, target, residual, ok = self._step(point, s)
             if ok[0]:
-                point = self._finish(s, q, task, target)
+                point = self._finish(s, q, J, target)
                 step = 2.0 * step if abs(2.0 * step) <= abs(full) else full
             else:
                 step *= 0.5
@@ -685,20 +717,21 @@ class ContinuationJointPath:
                 return _join(points), lost
         return _join(points), None
 
-    def _points(self, s):
-        """The _Points at s (m,), each from its nearest sample (raises _Lost)."""
+    def _points(self, s, singularities=True):
+        """The _Points at s (m,), each from its nearest sample (raises _Lost); their margins and
+        signs NaN unless ``singularities`` (or they needed more steps) where J is square."""
         samples = self._samples
         nearest = np.clip(np.rint(s * (self._num_samples - 1)).astype(int), 0, len(samples.s) - 1)
         start = _take(samples, nearest)
-        q, task, target, residual, ok = self._step(start, s)
-        parts = [self._finish(s[ok], q[ok], _take(task, ok), _take(target, ok))]
+        q, J, target, residual, ok = self._step(start, s)
+        parts = [self._finish(s[ok], q[ok], J[ok], _take(target, ok), singularities)]
         parts += [self._follow(_take(start, [i]), s[i]) for i in np.flatnonzero(~ok)]
         order = np.concatenate([np.flatnonzero(ok), np.flatnonzero(~ok)])
         return _take(_join(parts), np.argsort(order))
 
-    def _evaluate(self, s):
+    def _evaluate(self, s, singularities=True):
         try:
-            return self._points(s)
+            return self._points(s, singularities)
         except _Lost as lost:
             raise UnreachableError(self._lost_problem(lost)[1]) from None
 

@@ -397,6 +397,21 @@ class Marched(Exception):
     """A march was asked for."""
 
 
+
+def test_square_jacobians_take_lu_solves_that_equal_the_svds_route(monkeypatch):
+    joint_path = case("spatial")[-1]
+    s = np.random.default_rng(5).uniform(0.0, 1.0, 40)
+    by_lu = joint_path.evaluate_many(s), joint_path.singularity_margin_at(s)
+
+    def singular(*args):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(ContinuationJointPath, "_finish_square", singular)  # every J: the SVD's route
+    by_svd = joint_path.evaluate_many(s), joint_path.singularity_margin_at(s)
+    for lu, svd in zip((*by_lu[0], by_lu[1]), (*by_svd[0], by_svd[1])):
+        np.testing.assert_allclose(lu, svd, rtol=1e-12, atol=1e-12)
+    assert not np.array_equal(by_lu[0][1], by_svd[0][1])  # two routes, not one asked twice
+
 def test_a_march_is_remembered_for_the_same_arm_grasp_and_path(monkeypatch):
     clear_marches()
     first = planar_joint_path(np.array([0.5, 1.5, -2.0]))  # marches, in a plant of its own
