@@ -32,6 +32,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from cmms_drake import work_arrays
 from cmms_drake.errors import CmmsError, plain, real_array
 from cmms_drake.kinematic_limits import kinematic_rows
 
@@ -226,13 +227,12 @@ def _subsets(rows, rank):
 
 
 @njit(cache=True)
-def _minors(G, members, drops, starts):
+def _minors(G, members, drops, starts, minors):
     """Every minor of G's first k columns and k of its rows, k = 0 .. r, for each of m points, by
     Laplace expansion along column k - 1 (about C(rows, k) k products a size), G given as
-    (rows, r, m): (T, m), in the order of the tables of :func:`_subsets` (the points innermost,
-    where the loops vectorize)."""
+    (rows, r, m): written into ``minors`` (T, m), in the order of the tables of :func:`_subsets`
+    (the points innermost, where the loops vectorize)."""
     rank, m = G.shape[1], G.shape[2]
-    minors = np.empty((members.shape[0], m))
     minors[0] = 1.0
     for k in range(1, rank + 1):
         for t in range(starts[k], starts[k + 1]):
@@ -255,7 +255,8 @@ def circuit_count(rows):
 def circuits(rows):
     """The :class:`Circuits` of the slab rows' G (their minors on rows scaled to unit G norm)."""
     support, index, scale, by_row, minors, complete = _scaled_minors(rows)
-    sums = _circuit_terms(minors, index, support, *by_row, rows.lower, rows.upper, rows.torque)
+    sums = _circuit_terms(minors, index, support, *by_row, rows.lower, rows.upper, rows.torque,
+                          work_arrays.empty((6, minors.shape[1], index.shape[0])))
     return Circuits(support, complete, *sums, minors.T, index, scale)
 
 
@@ -268,7 +269,7 @@ def _scaled_minors(rows):
     support, index, members, drops, starts = _subsets(count, rank)
     scale, unit_G, *by_row = _point_last(*(np.ascontiguousarray(values) for values in (
         rows.G, rows.offset, rows.u_coef, rows.x_coef)))
-    minors = _minors(unit_G, members, drops, starts)[starts[rank]:]
+    minors = _minors(unit_G, members, drops, starts, work_arrays.empty((members.shape[0], m)))[starts[rank]:]
     return support, index, scale, by_row, minors, np.abs(minors).max(axis=0) > MINOR_TOLERANCE
 
 
@@ -297,14 +298,13 @@ def _point_last(G, offset, u_coef, x_coef):
 
 
 @njit(cache=True)
-def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque):
-    """The six sums of :class:`Circuits` (6, m, C), each circuit's lambda taken from the minors
+def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque, sums):
+    """The six sums of :class:`Circuits`, written into ``sums`` (6, m, C), each circuit's lambda taken from the minors
     (T_r, m) as :meth:`Circuits.weights` takes it (and not kept: the planner needs the sums
     alone); the rows' scale, offset, u_coef and x_coef given as (rows, m). A circuit's sums are
     made for all points at once, the points innermost, where the loops vectorize (each point's
     sums in the same order as point by point)."""
     m, C, size = minors.shape[1], index.shape[0], index.shape[1]
-    sums = np.empty((6, m, C))
     values, largest, circuit = np.empty((size, m)), np.empty(m), np.empty((6, m))
     for c in range(C):
         _circuit_sums(c, minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque, values, largest,
@@ -399,7 +399,7 @@ def half_planes(rows, found, kinematic=None):
     """
     m, C = found.offset.shape
     extra = np.zeros((m, 0, 3)) if kinematic is None else np.ascontiguousarray(kinematic, dtype=float)
-    planes = np.empty((m, 2 * C + extra.shape[1], 3))
+    planes = work_arrays.empty((m, 2 * C + extra.shape[1], 3))
     _fill_planes(*(np.ascontiguousarray(values) for values in (
         found.offset, found.u_coef, found.x_coef, found.per_ratio, found.low, found.high)), extra, planes)
     return planes
