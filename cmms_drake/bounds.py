@@ -22,6 +22,11 @@ from cmms_drake.system import as_system, check_internal_bounds
 
 METHODS = ("lpp", "old", "fixed")
 
+#: Samples a pass of :meth:`CmmsProblem.wrenches_exist` takes at a time: each pass's arrays (the
+#: path's poses, frames and wrenches, 48 to 72 bytes a sample) stay below glibc's threshold for
+#: fresh pages from the system (128 kB), which thousands of samples at once pass each plan.
+_CHUNK = 1024
+
 
 class AccelerationBounds(NamedTuple):
     """Admissible path acceleration at (s, sdot), 1/s^2.
@@ -145,8 +150,10 @@ class CmmsProblem:
         if self.system.contact != "rigid" or self._internal_circuits is None:
             return None
         m = np.atleast_1d(s).shape[0]
-        P_path = self.dynamics.path_wrenches(s, check_finite("sdot", sdot, (m,)), check_finite("u", u, (m,)))
-        return circuits.wrenches_exist(self._internal_circuits, P_path)
+        s, sdot, u = np.atleast_1d(s), check_finite("sdot", sdot, (m,)), check_finite("u", u, (m,))
+        return np.concatenate([np.zeros(0, dtype=bool)] + [circuits.wrenches_exist(
+            self._internal_circuits, self.dynamics.path_wrenches(*(x[k:k + _CHUNK] for x in (s, sdot, u))))
+            for k in range(0, m, _CHUNK)])
 
     def lpp_half_planes(self, coefficients):
         """LPP's admissible set at each point of ``coefficients`` as half-planes (m, H, 3) in

@@ -3,12 +3,12 @@
 A plan of a large system makes a few arrays of megabytes (the circuits' minors and sums, the
 half-planes: :mod:`cmms_drake.circuits`) and drops them at its end. Under glibc's default
 allocator such arrays come fresh from the operating system each time (memory freed at the top of
-the heap is given back), and every fresh 4 kB page costs a fault of about a microsecond: some 2300
-faults a plan for the UR5 pair at 100 gridpoints, and 1900 for case 5.2 at 400. :func:`empty` hands out such arrays from the thread's own arrays of the same shape that
-nothing else refers to any more (its arrays are kept by the thread, as glibc would keep the memory
-if told to: ``MALLOC_TRIM_THRESHOLD_``), so the next plan of the same size writes into memory
-already mapped. (The UR5 pair at 100 gridpoints: 2300 faults a plan before, none after, and
-about 1.8 ms of its 15.7 saved.)
+the heap is given back), and every fresh 4 kB page costs a fault of about a microsecond: some
+2300 faults a plan for the UR5 pair at 100 gridpoints, and 1900 for case 5.2 at 400.
+:func:`empty` hands out such arrays from the thread's own arrays of the same shape that nothing
+else refers to any more (the thread keeps them, as glibc would keep the memory if told to:
+``MALLOC_TRIM_THRESHOLD_``), so the next plan of the same size writes into memory already
+mapped: the UR5 pair's plan then faults no page, and takes about 1.8 ms less (of 15.7).
 
 An array handed out is the caller's as long as anything refers to it, a view or a result that
 keeps it (its reference count, CPython's): only then is it handed out again. A thread keeps

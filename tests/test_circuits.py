@@ -7,7 +7,7 @@ import pytest
 from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from cmms_drake import CmmsProblem, paper_scenario, three_planar_arms
-from cmms_drake import circuits, polygons
+from cmms_drake import bounds, circuits, polygons
 from cmms_drake.errors import CmmsError, InfeasibleError
 from cmms_drake.planning import build_stages, plan
 from cmms_drake.reachability import reachability
@@ -208,6 +208,19 @@ def test_wrenches_exist_as_the_lp_finds(turning):
     problem = CmmsProblem(paper_scenario("5.2"), path=TurningArc() if turning else None)
     found = _existence_as_the_lp_finds(problem, 5, 400.0, 800.0)
     assert 0 < found.sum() < found.size if turning else found.all()
+
+
+def test_wrenches_exist_at_thousands_of_samples_as_in_one_pass():
+    """More samples than a pass takes (bounds._CHUNK): the verdicts of the whole, in one pass."""
+    problem = CmmsProblem(paper_scenario("5.2"), path=TurningArc())
+    rng = np.random.default_rng(9)
+    s = np.sort(rng.uniform(0.0, 1.0, 2 * bounds._CHUNK + 17))
+    sdot, u = np.sqrt(rng.uniform(0.0, 400.0, s.size)), rng.uniform(-800.0, 800.0, s.size)
+    whole = circuits.wrenches_exist(problem._internal_circuits, problem.dynamics.path_wrenches(s, sdot, u))
+    found = problem.wrenches_exist(s, sdot, u)
+    assert found.dtype == bool and 0 < whole.sum() < whole.size
+    np.testing.assert_array_equal(found, whole)
+    assert problem.wrenches_exist(s[:0], sdot[:0], u[:0]).shape == (0,)
 
 
 @pytest.mark.parametrize("arms", [1, 3])
