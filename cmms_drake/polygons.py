@@ -159,16 +159,93 @@ def _touches(planes, j, verts, count):
 
 
 @njit(cache=True, error_model="numpy")
-def _reaching(planes, rows, box, marks):
-    """marks[j] = whether row j of ``planes`` may cut into ``box`` (u_low, u_high, x_low, x_high):
-    not (its largest a u + b x there < c), the test of :func:`_cut_all` in one branch-free loop.
-    A row unmarked holds on the box, so on every polygon within it."""
+def _pseudo_angle(a, b):
+    """A number in [0, 4) that increases with the angle of (a, b) != 0 from the u axis
+    counter-clockwise, as atan2 would (one division instead)."""
+    p = b / (abs(a) + abs(b))
+    if a >= 0.0:
+        return p if b >= 0.0 else 4.0 + p
+    return 2.0 - p
+
+
+@njit(cache=True, error_model="numpy")
+def _normal_order(lines, count, angles):
+    """The edge where the polygon's edge normals start to increase in angle counter-clockwise,
+    their pseudo-angles (:func:`_pseudo_angle`) from that edge on written into ``angles``; -1 if
+    they do not increase strictly all round (fewer than three edges, or normals that rounding
+    leaves out of order), where :func:`_surely_inside` cannot tell."""
+    if count < 3:
+        return -1
+    first = 0
+    for k in range(count):
+        angles[k] = _pseudo_angle(lines[k, 0], lines[k, 1])
+        if angles[k] < angles[first]:
+            first = k
+    _rotate(angles, count, first)
+    for j in range(1, count):
+        if not angles[j] > angles[j - 1]:
+            return -1
+    return first
+
+
+@njit(cache=True, error_model="numpy")
+def _rotate(values, count, first):
+    """values[:count] rotated in place to start at ``first``."""
+    _reverse(values, 0, first)
+    _reverse(values, first, count)
+    _reverse(values, 0, count)
+
+
+@njit(cache=True, error_model="numpy")
+def _reverse(values, start, stop):
+    stop -= 1
+    while start < stop:
+        values[start], values[stop] = values[stop], values[start]
+        start, stop = start + 1, stop - 1
+
+
+@njit(cache=True, error_model="numpy")
+def _surely_inside(planes, j, verts, count, angles, first, u_most, x_most):
+    """True only where :func:`_touches` is False, in a few operations instead of one a vertex:
+    row j's a u + b x is largest at the vertex whose two edges' normals enclose (a, b) (counted
+    among the normals' ``angles`` from edge ``first``: :func:`_normal_order`), and True if it stays
+    below c there by 3e-12 of the terms, ``u_most``, ``x_most`` the largest |u|, |x| of the
+    vertices. (Three times :func:`_touches`' margin: rounding that misplaces (a, b) by a vertex
+    takes one whose value differs by about 1e-16 of the terms. A non-finite row, or a = b = 0
+    with c <= 0, compares False.)"""
+    a, b, c = planes[j, 0], planes[j, 1], planes[j, 2]
+    angle, beyond = _pseudo_angle(a, b), 0
+    for k in range(count):  # (sorted: the edges up to (a, b), counted without branches)
+        beyond += angles[k] <= angle
+    vertex = first + beyond - (count if first + beyond >= count else 0)
+    largest = a * verts[vertex, 0] + b * verts[vertex, 1]
+    return largest - c < -3e-12 * (abs(a) * u_most + abs(b) * x_most + abs(c))
+
+
+@njit(cache=True, error_model="numpy")
+def _reach(verts, count):
+    """(largest |u|, largest |x|) of the first ``count`` vertices."""
+    u_most = x_most = 0.0
+    for k in range(count):
+        u_most, x_most = max(u_most, abs(verts[k, 0])), max(x_most, abs(verts[k, 1]))
+    return u_most, x_most
+
+
+@njit(cache=True, error_model="numpy")
+def _reaching(planes, rows, box, reaching):
+    """The rows of ``planes`` (the first ``rows``) that may cut into ``box`` (u_low, u_high, x_low,
+    x_high): not (their largest a u + b x there < c), the test of :func:`_cut_all` in one
+    branch-free loop; written into ``reaching`` in order, their number returned. A row left out
+    holds on the box, so on every polygon within it."""
     u_low, u_high, x_low, x_high = box
+    count = 0
     for j in range(rows):
         a, b = planes[j, 0], planes[j, 1]
-        # (max drops a NaN of inf * 0: a row with an infinite coefficient is always marked)
-        marks[j] = not (max(a * u_low, a * u_high) + max(b * x_low, b * x_high) < planes[j, 2]) or \
+        # (max drops a NaN of inf * 0: a row with an infinite coefficient always reaches)
+        reaching[count] = j
+        count += not (max(a * u_low, a * u_high) + max(b * x_low, b * x_high) < planes[j, 2]) or \
             not (np.isfinite(a) and np.isfinite(b))
+    return count
 
 
 @njit(cache=True, error_model="numpy")
@@ -240,7 +317,8 @@ def polygons(planes, x_max):
     counts = np.zeros(m, dtype=np.int64)
     lines, verts = np.empty((capacity, _LINE)), np.empty((capacity, 2))
     scratch_lines, scratch_verts, distance = np.empty((capacity, _LINE)), np.empty((capacity, 2)), np.empty(capacity)
-    made, reaching = np.zeros(H, dtype=np.bool_), np.empty(H, dtype=np.bool_)
+    made, reaching = np.zeros(H, dtype=np.bool_), np.empty(H, dtype=np.int64)
+    angles = np.empty(capacity)
     made_rows, rest_rows = np.empty(capacity, dtype=np.int64), np.empty(H, dtype=np.int64)
     for i in range(m):
         count = _box(lines, verts, x_max)
@@ -251,12 +329,15 @@ def polygons(planes, x_max):
         count = _cut_all(lines, verts, count, planes[i], made_rows, made_count, 0.0, scratch_lines, scratch_verts,
                          distance)
         if count > 0:
-            _reaching(planes[i], H, _bounding_box(verts, count), reaching)
+            reach_count = _reaching(planes[i], H, _bounding_box(verts, count), reaching)
             for k in range(made_count):
                 made[made_rows[k]] = True
+            first, (u_most, x_most) = _normal_order(lines, count, angles), _reach(verts, count)
             rest_count = 0
-            for j in range(H):
-                if reaching[j] and not made[j] and _touches(planes[i], j, verts, count):
+            for j in reaching[:reach_count]:
+                if not made[j] and (first < 0 or not _surely_inside(
+                        planes[i], j, verts, count, angles, first, u_most, x_most)) and _touches(
+                        planes[i], j, verts, count):
                     rest_rows[rest_count] = j
                     rest_count += 1
             for k in range(made_count):

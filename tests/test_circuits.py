@@ -257,6 +257,36 @@ def test_polygons_equal_the_cuts_by_every_row():
     np.testing.assert_array_equal(polygons.polygons(infinite, 1.0)[2], [4, 0])
 
 
+def test_rows_surely_inside_a_polygon_do_not_touch_it():
+    """polygons() passes over a row where the vertex that its direction picks (by the edges'
+    normals, sorted) holds it by a margin: never a row that touches the polygon. Rows of every
+    direction well inside (which the shortcut must tell), a hair inside (where only the test of
+    every vertex can), through the polygon's support or cutting it, and non-finite ones."""
+    rng = np.random.default_rng(12)
+    planes = rng.normal(size=(30, 12, 3))
+    planes[:, :, 2] = np.abs(planes[:, :, 2]) + 0.1
+    lines, verts, counts = polygons.polygons(planes, 50.0)
+    told = 0
+    for i in np.flatnonzero(counts >= 3):
+        n, vertices = counts[i], np.ascontiguousarray(verts[i, :counts[i]])
+        angles = np.empty(n)
+        first = polygons._normal_order(np.ascontiguousarray(lines[i, :n]), n, angles)
+        assert first >= 0 and np.all(np.diff(angles[:n]) > 0)
+        directions = rng.normal(size=(200, 2))
+        support = (directions @ vertices.T).max(axis=1)
+        scale = np.abs(directions) @ np.abs(vertices).max(axis=0) + np.abs(support)
+        rows = [np.column_stack([directions, support + gap * scale]) for gap in (1e-6, 4e-12, 1e-12, 0.0, -1e-13, -1e-3)]
+        rows.append([[np.nan, 1.0, 1.0], [np.inf, 0.0, 1.0], [1.0, 0.0, np.inf], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+        rows = np.ascontiguousarray(np.concatenate(rows))
+        u_most, x_most = np.abs(vertices).max(axis=0)
+        for j in range(rows.shape[0]):
+            inside = polygons._surely_inside(rows, j, vertices, n, angles, first, u_most, x_most)
+            assert not (inside and polygons._touches(rows, j, vertices, n)), (i, j, rows[j])
+            told += inside
+        assert all(polygons._surely_inside(rows, j, vertices, n, angles, first, u_most, x_most) for j in range(200))
+    assert told > 0
+
+
 def test_internal_bounds_all_infinite_bound_nothing():
     """Internal-force bounds given but all infinite: the problem holds nothing more (case 5.2's
     with them plans as 5.1, which has none) and every motion has wrenches."""
