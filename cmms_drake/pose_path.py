@@ -294,7 +294,9 @@ def checked_points(path, s):
 class CheckedPath(PosePath):
     """A user's :class:`PosePath` whose every evaluation is validated (:func:`checked_points`);
     a :class:`PlanarPosePath` validates its planar path's values itself and builds its rotations,
-    so it is evaluated as it is.
+    and a :class:`LinearPosePath` builds them from its validated ends and axis (finite, rotations
+    to rounding), so those two (not their subclasses, which may evaluate otherwise) are evaluated
+    as they are.
 
     Attributes:
         path: the path it checks.
@@ -302,7 +304,7 @@ class CheckedPath(PosePath):
 
     def __init__(self, path):
         self.path = path
-        self._evaluate = path.evaluate_many if isinstance(path, PlanarPosePath) else (
+        self._evaluate = path.evaluate_many if type(path) in (PlanarPosePath, LinearPosePath) else (
             lambda s: checked_points(path, s))
 
     def evaluate_many(self, s):
