@@ -5,7 +5,7 @@ import pytest
 
 from cmms_drake import CmmsProblem, paper_scenario, plan, work_arrays
 
-SHAPE = (6, 100, 147)  # the circuits' sums of case 5.2 at 100 gridpoints: 706 kB
+SHAPE = (6, 100, 210)  # the circuits' sums of case 5.2 at 100 gridpoints: 1 MB
 
 
 @pytest.fixture(autouse=True)
@@ -40,7 +40,7 @@ def test_other_shapes_and_small_arrays_are_new():
     first = work_arrays.empty(SHAPE)
     address = first.__array_interface__["data"][0]
     del first
-    assert work_arrays.empty((6, 147, 100)).__array_interface__["data"][0] != address
+    assert work_arrays.empty((6, 210, 100)).__array_interface__["data"][0] != address
     small = work_arrays.empty((10, 10))
     assert small.shape == (10, 10) and work_arrays.kept_bytes() == 2 * 8 * np.prod(SHAPE)
 
