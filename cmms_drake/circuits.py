@@ -299,11 +299,11 @@ def _point_last(G, offset, u_coef, x_coef):
 
 @njit(cache=True)
 def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque, sums):
-    """The six sums of :class:`Circuits`, written into ``sums`` (6, m, C), each circuit's lambda taken from the minors
-    (T_r, m) as :meth:`Circuits.weights` takes it (and not kept: the planner needs the sums
-    alone); the rows' scale, offset, u_coef and x_coef given as (rows, m). A circuit's sums are
-    made for all points at once, the points innermost, where the loops vectorize (each point's
-    sums in the same order as point by point)."""
+    """The six sums of :class:`Circuits`, written into ``sums`` (6, m, C) and returned, each
+    circuit's lambda taken from the minors (T_r, m) as :meth:`Circuits.weights` takes it (and not
+    kept: the planner needs the sums alone); the rows' scale, offset, u_coef and x_coef given as
+    (rows, m). A circuit's sums are made for all points at once, the points innermost, where the
+    loops vectorize (each point's sums in the same order as point by point)."""
     m, C, size = minors.shape[1], index.shape[0], index.shape[1]
     values, largest, circuit = np.empty((size, m)), np.empty(m), np.empty((6, m))
     for c in range(C):

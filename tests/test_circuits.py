@@ -275,7 +275,8 @@ def test_rows_surely_inside_a_polygon_do_not_touch_it():
         directions = rng.normal(size=(200, 2))
         support = (directions @ vertices.T).max(axis=1)
         scale = np.abs(directions) @ np.abs(vertices).max(axis=0) + np.abs(support)
-        rows = [np.column_stack([directions, support + gap * scale]) for gap in (1e-6, 4e-12, 1e-12, 0.0, -1e-13, -1e-3)]
+        gaps = (1e-6, 4e-12, 1e-12, 0.0, -1e-13, -1e-3)
+        rows = [np.column_stack([directions, support + gap * scale]) for gap in gaps]
         rows.append([[np.nan, 1.0, 1.0], [np.inf, 0.0, 1.0], [1.0, 0.0, np.inf], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
         rows = np.ascontiguousarray(np.concatenate(rows))
         u_most, x_most = np.abs(vertices).max(axis=0)
