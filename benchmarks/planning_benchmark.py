@@ -7,7 +7,8 @@ and joint path, prepared once per case, for ours and for Drake's alike; repeats 
 and its ratio to Drake's Toppra on the alpha = 0 problem (the bar welded to arm 2, torque
 limits only) at the same gridpoints. Our plans include their torque check between
 gridpoints and plan()'s final checks (``torque_tolerance`` default) unless marked
-"unchecked". Then the UR5 pair's LPP against Drake's Toppra on its welded alpha = 1 problem,
+"unchecked". Then the UR5 pair's LPP against Drake's Toppra on its welded alpha = 1 problem
+(also with its generated dynamics compiled: CmmsProblem.compile_dynamics, for repeated plans),
 a plan's trajectories after planning, a plan of a scenario never seen before against a cached
 one (case 5.1, and a new payload of the UR5 pair), and the first plan() of a fresh process with
 and without the compiled kernels' cache.
@@ -27,6 +28,7 @@ import numpy as np
 from cmms_drake import CmmsProblem, paper_scenario, ur5_pair
 from cmms_drake.drake_toppra import DrakeToppraBaseline
 from cmms_drake.planning import plan
+from cmms_drake.symbolic_dynamics import clear_cache
 
 #: (method, integrator, options) per case: the issue's targets, and the unchecked plans for
 #: the cost of the checks (Drake's Toppra has none).
@@ -95,6 +97,14 @@ def spatial(repeats, N=100):
                                    lambda: plan(ur5.system, "lpp", gridpoints=grid, problem=ur5)], repeats)
     print(f"UR5 pair, N = {N}: Drake Toppra (arm A carries) {1e3 * reference:.1f} ms, LPP {1e3 * lpp:.1f} ms, "
           f"ratio {lpp / reference:.2f}")
+    started = time.perf_counter()
+    ur5.compile_dynamics()
+    compiling = time.perf_counter() - started
+    reference, lpp = median_times([lambda: drake.solve(grid),
+                                   lambda: plan(ur5.system, "lpp", gridpoints=grid, problem=ur5)], repeats)
+    print(f"UR5 pair, N = {N}, its dynamics compiled (CmmsProblem.compile_dynamics, {compiling:.1f} s): Drake "
+          f"Toppra {1e3 * reference:.1f} ms, LPP {1e3 * lpp:.1f} ms, ratio {lpp / reference:.2f}")
+    clear_cache()  # (the rows after this one are timed with the numpy code, as a fresh process has it)
 
 
 def trajectories(repeats, N=100):

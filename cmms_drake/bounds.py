@@ -88,6 +88,18 @@ class CmmsProblem:
         """Each joint's torque limit, shape (n,), N m (inf where unbounded)."""
         return self.limits.effort
 
+    def compile_dynamics(self):
+        """Compile the functions generated from Drake's symbolic plant for this problem's arms
+        (their dynamics, and the kinematics a continuation IK follows) with numba, for plans
+        repeated many times, as in a control loop: a UR5's terms at a plan's 199 points take
+        about 0.1 ms instead of 1.2, the UR5 pair's plan a fifth less. Compiling takes seconds
+        (3.4 s for the UR5's terms and kinematics, about 1 s for the paper's arms, more for arms
+        of skew axes and full inertias), once a process for arms of one structure (masses and
+        inertias included), which share the compiled functions. Plans equal those of the numpy
+        code to rounding (each compiled function is checked against it). Nothing to do where the
+        plant answers point by point."""
+        self.dynamics.compile_generated()
+
     def lpp(self, load_split=None, interpolation=False):
         """The :class:`~cmms_drake.lpp.LppProblem` for a load split (None: free; else the
         shares of :meth:`shares`) and discretization, built on first use."""

@@ -320,6 +320,13 @@ class PathDynamics:
         return ContinuationJointPath(self.plant, self.model.arms[k], self.model.tips[k], arm.grasp,
                                      self.pose_path, arm.nominal_positions, arm.label(k), kinematics=kinematics)
 
+    def compile_generated(self):
+        """Compile the generated functions of the symbolic route with numba, if it answers
+        (:meth:`~cmms_drake.symbolic_dynamics.SymbolicCoefficients.compile`); see
+        :meth:`~cmms_drake.bounds.CmmsProblem.compile_dynamics`."""
+        if self._symbolic is not None:
+            self._symbolic.compile()
+
     @property
     def num_joints(self):
         """n, the joints of all arms."""

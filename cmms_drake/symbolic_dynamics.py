@@ -23,6 +23,7 @@ Supported: revolute, prismatic and weld joints, no force elements but gravity (e
 CmmsError). The tests hold every term to the full numeric plant.
 """
 
+import re
 import sys
 import threading
 from typing import NamedTuple
@@ -70,11 +71,69 @@ def _compiled(source, name):
     return namespace[name]
 
 
-def _called(function, rows, arguments):
-    """``function``'s ``rows`` results over the arguments' broadcast trailing shape."""
-    out = np.empty((rows,) + np.broadcast_shapes(*(x.shape[1:] for x in arguments)))
-    function(*arguments, out)
-    return out
+def _looped(source):
+    """The generated ``source`` (:func:`_source`) as one loop over the points (its arguments' and
+    out's second axis, k), each point's values scalars, for numba: the same operations in the same
+    order at every point."""
+    header, *body = source.splitlines()
+    lines = [header, "    for k in range(out.shape[1]):"]
+    for line in body:
+        line = re.sub(r"^(    \w+ = [a-z])\[(\d+)\]$", r"\1[\2, k]", line)  # an argument's row
+        lines.append("    " + re.sub(r"^    out\[(\d+)\] =", r"    out[\1, k] =", line))
+    return "\n".join(lines) + "\n"
+
+
+class GeneratedFunction:
+    """One generated function of rows of arrays (:func:`_source`), as numpy code or, after
+    :meth:`compile`, compiled by numba as one loop over the points (thread-safe).
+
+    Args:
+        source: the generated source of ``def <name>(<arguments>, out)``.
+        name: its name.
+        sizes: each argument's rows, in order (a dict).
+        rows: the rows of out.
+    """
+
+    def __init__(self, source, name, sizes, rows):
+        self.source, self.name, self.sizes, self.rows = source, name, dict(sizes), rows
+        self._numpy, self._loop = _compiled(source, name), None
+        self._lock = threading.Lock()
+
+    @property
+    def compiled(self):
+        """Whether numba's loop answers."""
+        return self._loop is not None
+
+    def __call__(self, arguments):
+        """The ``rows`` results over the arguments' broadcast trailing shape."""
+        shape = np.broadcast_shapes(*(x.shape[1:] for x in arguments))
+        loop = self._loop
+        if loop is None:
+            out = np.empty((self.rows,) + shape)
+            self._numpy(*arguments, out)
+            return out
+        flat = [np.ascontiguousarray(np.broadcast_to(x, x.shape[:1] + shape), dtype=float).reshape(x.shape[0], -1)
+                for x in arguments]
+        out = np.empty((self.rows, flat[0].shape[1]))
+        loop(*flat, out)
+        return out.reshape((self.rows,) + shape)
+
+    def compile(self):
+        """Compile the loop (seconds for a spatial arm's terms, once per process), check it
+        against the numpy code at random points (the package's error if they differ beyond
+        rounding) and answer with it from then on."""
+        with self._lock:
+            if self._loop is not None:
+                return
+            namespace = {"np": np}
+            exec(compile(_looped(self.source), f"<cmms_drake compiled {self.name}>", "exec"), namespace)
+            loop = njit(error_model="numpy")(namespace[self.name])
+            probe = [np.random.default_rng(0).uniform(-2.0, 2.0, (size, 8)) for size in self.sizes.values()]
+            expected, out = self(probe), np.empty((self.rows, 8))
+            loop(*probe, out)
+            if not np.allclose(out, expected, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(expected).max())):
+                raise CmmsError(f"the compiled {self.name} differs from its numpy code (a numba bug?)")
+            self._loop = loop
 
 
 class ArmFunction:
@@ -88,7 +147,17 @@ class ArmFunction:
     def __init__(self, num_joints, source):
         self.num_joints = num_joints
         self.source = source
-        self._function = _compiled(source, "arm_terms")
+        sizes = {"q": num_joints, "v": num_joints, "w": num_joints, "p": 3, "g": 3}
+        self._function = GeneratedFunction(source, "arm_terms", sizes, 9 * num_joints + 3)
+
+    @property
+    def compiled(self):
+        """Whether numba's loop answers (:meth:`compile`)."""
+        return self._function.compiled
+
+    def compile(self):
+        """:meth:`GeneratedFunction.compile` the terms."""
+        self._function.compile()
 
     def __call__(self, q, v1, v2, p_EP, g_B):
         """The arm's terms at many points, row k of every argument and of the result being
@@ -103,7 +172,7 @@ class ArmFunction:
             Shape (9 n + 3, ...): rows a, b, g (n each), J_B row-major (6 n: rows [w; v] in B)
             and p_BP (3), m.
         """
-        return _called(self._function, 9 * self.num_joints + 3, (q, v1, v2, p_EP, g_B))
+        return self._function((q, v1, v2, p_EP, g_B))
 
 
 class ArmKinematicsFunction:
@@ -119,18 +188,29 @@ class ArmKinematicsFunction:
     def __init__(self, num_joints, pose_source, bias_source):
         self.num_joints = num_joints
         self.pose_source, self.bias_source = pose_source, bias_source
-        self._pose, self._bias = _compiled(pose_source, "arm_pose"), _compiled(bias_source, "arm_bias")
+        self._pose = GeneratedFunction(pose_source, "arm_pose", {"q": num_joints, "p": 3}, 12 + 6 * num_joints)
+        self._bias = GeneratedFunction(bias_source, "arm_bias", {"q": num_joints, "v": num_joints, "p": 3}, 6)
+
+    @property
+    def compiled(self):
+        """Whether numba's loops answer (:meth:`compile`)."""
+        return self._pose.compiled and self._bias.compiled
+
+    def compile(self):
+        """:meth:`GeneratedFunction.compile` the pose and the bias."""
+        self._pose.compile()
+        self._bias.compile()
 
     def pose(self, q, p_EP):
         """Shape (12 + 6 n, ...): R_BE row-major (9), p_BP (3, m) and J_B row-major (6 n: rows
         [w; v] in B, per unit joint velocity) of the point P (``p_EP`` (3, ...) in E, m) at the
         joint positions ``q`` (n, ...)."""
-        return _called(self._pose, 12 + 6 * self.num_joints, (q, p_EP))
+        return self._pose((q, p_EP))
 
     def bias(self, q, v, p_EP):
         """Shape (6, ...): Jdot v = [alpha; a] of P in B (rad/s^2, m/s^2 per unit v^2) at joint
         positions ``q`` and velocities ``v`` (n, ...), P at ``p_EP`` (3, ...) in E."""
-        return _called(self._bias, 6, (q, v, p_EP))
+        return self._bias((q, v, p_EP))
 
 
 class PlacedArmKinematics:
@@ -456,6 +536,16 @@ class SymbolicCoefficients:
         function = _arm_function(self.system.arms[k], *self._structures[k], _generate_kinematics)
         R_WB, p_WB, _ = self._bases[k]
         return PlacedArmKinematics(function, RigidTransform(RotationMatrix(R_WB), p_WB), X_EO)
+
+    def compile(self):
+        """Compile these arms' generated functions with numba (:meth:`GeneratedFunction.compile`):
+        their terms, and their kinematics where a continuation IK asked for them."""
+        for k in range(self.system.num_arms):
+            self.functions[k].compile()
+            with _LOCK:
+                kinematics = _CACHE.get((_generate_kinematics, self._structures[k][0]))
+            if kinematics is not None:
+                kinematics.compile()
 
     @classmethod
     def of(cls, dynamics):

@@ -10,7 +10,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.symbolic import Variable, abs as sym_abs, atan2, cos, exp, sin, sqrt
 
 from cmms_drake import (Arm, CarriedObject, CmmsError, CmmsProblem, CooperativeSystem, LinearPosePath,
-                        MissingExtraError, build_plant, paper_scenario, three_planar_arms, ur5_pair)
+                        MissingExtraError, build_plant, paper_scenario, plan, three_planar_arms, ur5_pair)
 from cmms_drake import symbolic_dynamics
 from cmms_drake.continuation import ContinuationJointPath
 from cmms_drake.symbolic_dynamics import SymbolicCoefficients, clear_cache
@@ -300,3 +300,58 @@ def test_joint_paths_from_the_generated_kinematics_equal_the_plants():
     # threads asking one path at once get exactly the serial answers (the functions keep no state)
     path = dynamics.joint_path.arm_paths[0]
     assert_threads_agree(lambda: path.evaluate_many(s), path.evaluate_many(s))
+
+
+def test_compiled_functions_equal_the_numpy_code():
+    """The generated functions compiled with numba (one loop over the points) give the numpy
+    code's terms and kinematics, for arguments that broadcast (two arms of one structure); threads
+    compiling at once get one compiled function. (Fresh functions: the ones cached stay as the
+    other tests find them; the UR5 pair's are compiled in the next test.)"""
+    clear_cache()
+    try:
+        system = paper_scenario("5.1")
+        model = build_plant(system)
+        symbolic = SymbolicCoefficients(system, model)
+        states = random_states(model, np.random.default_rng(7), 30)
+        expected = symbolic.evaluate(*states)
+        X_EO = RigidTransform(RollPitchYaw(0.2, -0.1, 0.4), [0.05, 0.0, 0.1])
+        kinematics = symbolic.arm_kinematics(0, X_EO)
+        n = kinematics.function.num_joints
+        q, dq = np.random.default_rng(8).uniform(-2, 2, (30, n)), np.random.default_rng(9).normal(size=(30, n))
+        expected_kinematics = (*kinematics.pose_and_jacobian(q), kinematics.bias(q, dq))
+        assert not symbolic.functions[0].compiled and not kinematics.function.compiled
+        threads = [threading.Thread(target=symbolic.compile) for _ in range(2)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        assert symbolic.functions[0].compiled and kinematics.function.compiled
+        result = symbolic.evaluate(*states)
+        for name in ("a", "b", "g", "H", "c_v", "c_g", "points"):
+            close(getattr(result, name), getattr(expected, name), name)
+        for i in range(symbolic.system.num_arms):
+            close(result.J[i], expected.J[i], f"J of arm {i + 1}")
+        for name, value, reference in zip(("R", "p", "J", "bias"), (*kinematics.pose_and_jacobian(q),
+                                                                    kinematics.bias(q, dq)), expected_kinematics):
+            close(value, reference, name)
+    finally:
+        clear_cache()
+
+
+def test_a_compiled_problem_plans_as_before():
+    """CmmsProblem.compile_dynamics: the UR5 pair's plans (generated terms and the continuation's
+    generated kinematics, compiled) equal those of the numpy code to rounding."""
+    clear_cache()
+    try:
+        problem = CmmsProblem(ur5_system())
+        grid = np.linspace(0.0, 1.0, 30)
+        before = plan(problem.system, "lpp", gridpoints=grid, problem=problem)
+        problem.compile_dynamics()
+        assert all(function.compiled for function in problem.dynamics._symbolic.functions)
+        assert all(path._kinematics._generated.function.compiled for path in problem.dynamics.joint_path.arm_paths)
+        after = plan(problem.system, "lpp", gridpoints=grid, problem=problem)
+        assert after.traversal_time == pytest.approx(before.traversal_time, rel=1e-12)
+        np.testing.assert_allclose(after.sdot, before.sdot, rtol=1e-10, atol=1e-12)
+        CmmsProblem(paper_scenario("5.1")).compile_dynamics()  # planar arms: their terms alone
+    finally:
+        clear_cache()
