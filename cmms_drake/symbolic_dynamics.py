@@ -128,10 +128,13 @@ class GeneratedFunction:
             namespace = {"np": np}
             exec(compile(_looped(self.source), f"<cmms_drake compiled {self.name}>", "exec"), namespace)
             loop = njit(error_model="numpy")(namespace[self.name])
-            probe = [np.random.default_rng(0).uniform(-2.0, 2.0, (size, 8)) for size in self.sizes.values()]
-            expected, out = self(probe), np.empty((self.rows, 8))
-            loop(*probe, out)
-            if not np.allclose(out, expected, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(expected).max())):
+            rng = np.random.default_rng(0)
+            probe = [rng.uniform(-2.0, 2.0, (size, 8)) for size in self.sizes.values()]
+            with np.errstate(all="ignore"):  # (random values may leave an operation's domain)
+                expected, out = self(probe), np.empty((self.rows, 8))
+                loop(*probe, out)
+            scale = max(1.0, np.abs(expected[np.isfinite(expected)]).max(initial=0.0))
+            if not np.allclose(out, expected, rtol=1e-12, atol=1e-12 * scale, equal_nan=True):
                 raise CmmsError(f"the compiled {self.name} differs from its numpy code (a numba bug?)")
             self._loop = loop
 

@@ -355,3 +355,19 @@ def test_a_compiled_problem_plans_as_before():
         CmmsProblem(paper_scenario("5.1")).compile_dynamics()  # planar arms: their terms alone
     finally:
         clear_cache()
+
+
+def test_a_generated_function_compiles_to_the_same_values():
+    """A small generated source as numpy code and as numba's loop over the points: the same values
+    (NaN where both make it), over broadcast arguments of any trailing shape."""
+    source = ("def f(q, p, out):\n    q0 = q[0]\n    q1 = q[1]\n    p0 = p[0]\n    t4 = np.sqrt(q0)\n"
+              "    t5 = q1 * p0 - 2.5\n    out[0] = t4\n    out[1] = t5\n    out[2] = 0.0\n")
+    function = symbolic_dynamics.GeneratedFunction(source, "f", {"q": 2, "p": 1}, 3)
+    q, p = np.random.default_rng(10).uniform(-2.0, 2.0, (2, 3, 5)), np.full((1, 3, 1), 0.5)
+    with np.errstate(invalid="ignore"):  # (sqrt of the negative ones)
+        expected = function((q, p))
+    assert expected.shape == (3, 3, 5) and np.isnan(expected[0]).any()
+    function.compile()
+    assert function.compiled
+    np.testing.assert_allclose(function((q, p)), expected, rtol=1e-15, atol=0.0)
+    np.testing.assert_array_equal(function((q[:, 0, 0], p[:, 0, 0])), expected[:, 0, 0])
