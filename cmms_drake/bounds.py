@@ -161,8 +161,9 @@ class CmmsProblem:
         where the LP must tell (soft contact, too many circuits)."""
         if self.system.contact != "rigid" or self._internal_circuits is None:
             return None
-        m = np.atleast_1d(s).shape[0]
-        s, sdot, u = np.atleast_1d(s), check_finite("sdot", sdot, (m,)), check_finite("u", u, (m,))
+        s = np.atleast_1d(s)
+        m = s.shape[0]
+        sdot, u = check_finite("sdot", sdot, (m,)), check_finite("u", u, (m,))
         return np.concatenate([np.zeros(0, dtype=bool)] + [circuits.wrenches_exist(
             self._internal_circuits, self.dynamics.path_wrenches(*(x[k:k + _CHUNK] for x in (s, sdot, u))))
             for k in range(0, m, _CHUNK)])

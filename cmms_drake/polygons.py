@@ -176,32 +176,17 @@ def _normal_order(lines, count, angles):
     leaves out of order), where :func:`_surely_inside` cannot tell."""
     if count < 3:
         return -1
-    first = 0
+    first, least = 0, np.inf
     for k in range(count):
-        angles[k] = _pseudo_angle(lines[k, 0], lines[k, 1])
-        if angles[k] < angles[first]:
-            first = k
-    _rotate(angles, count, first)
-    for j in range(1, count):
-        if not angles[j] > angles[j - 1]:
+        angle = _pseudo_angle(lines[k, 0], lines[k, 1])
+        if angle < least:
+            first, least = k, angle
+    for j in range(count):
+        k = first + j - (count if first + j >= count else 0)
+        angles[j] = _pseudo_angle(lines[k, 0], lines[k, 1])
+        if j > 0 and not angles[j] > angles[j - 1]:
             return -1
     return first
-
-
-@njit(cache=True, error_model="numpy")
-def _rotate(values, count, first):
-    """values[:count] rotated in place to start at ``first``."""
-    _reverse(values, 0, first)
-    _reverse(values, first, count)
-    _reverse(values, 0, count)
-
-
-@njit(cache=True, error_model="numpy")
-def _reverse(values, start, stop):
-    stop -= 1
-    while start < stop:
-        values[start], values[stop] = values[stop], values[start]
-        start, stop = start + 1, stop - 1
 
 
 @njit(cache=True, error_model="numpy")
@@ -210,9 +195,9 @@ def _surely_inside(planes, j, verts, count, angles, first, u_most, x_most):
     row j's a u + b x is largest at the vertex whose two edges' normals enclose (a, b) (counted
     among the normals' ``angles`` from edge ``first``: :func:`_normal_order`), and True if it stays
     below c there by 3e-12 of the terms, ``u_most``, ``x_most`` the largest |u|, |x| of the
-    vertices. (Three times :func:`_touches`' margin: rounding that misplaces (a, b) by a vertex
-    takes one whose value differs by about 1e-16 of the terms. A non-finite row, or a = b = 0
-    with c <= 0, compares False.)"""
+    vertices (those of their bounding box). (Three times :func:`_touches`' margin: rounding that
+    misplaces (a, b) by a vertex takes one whose value differs by about 1e-16 of the terms. A
+    non-finite row, or a = b = 0 with c <= 0, compares False.)"""
     a, b, c = planes[j, 0], planes[j, 1], planes[j, 2]
     angle, beyond = _pseudo_angle(a, b), 0
     for k in range(count):  # (sorted: the edges up to (a, b), counted without branches)
@@ -220,15 +205,6 @@ def _surely_inside(planes, j, verts, count, angles, first, u_most, x_most):
     vertex = first + beyond - (count if first + beyond >= count else 0)
     largest = a * verts[vertex, 0] + b * verts[vertex, 1]
     return largest - c < -3e-12 * (abs(a) * u_most + abs(b) * x_most + abs(c))
-
-
-@njit(cache=True, error_model="numpy")
-def _reach(verts, count):
-    """(largest |u|, largest |x|) of the first ``count`` vertices."""
-    u_most = x_most = 0.0
-    for k in range(count):
-        u_most, x_most = max(u_most, abs(verts[k, 0])), max(x_most, abs(verts[k, 1]))
-    return u_most, x_most
 
 
 @njit(cache=True, error_model="numpy")
@@ -329,10 +305,13 @@ def polygons(planes, x_max):
         count = _cut_all(lines, verts, count, planes[i], made_rows, made_count, 0.0, scratch_lines, scratch_verts,
                          distance)
         if count > 0:
-            reach_count = _reaching(planes[i], H, _bounding_box(verts, count), reaching)
+            box = _bounding_box(verts, count)
+            u_low, u_high, x_low, x_high = box
+            reach_count = _reaching(planes[i], H, box, reaching)
             for k in range(made_count):
                 made[made_rows[k]] = True
-            first, (u_most, x_most) = _normal_order(lines, count, angles), _reach(verts, count)
+            first = _normal_order(lines, count, angles)
+            u_most, x_most = max(abs(u_low), abs(u_high)), max(abs(x_low), abs(x_high))
             rest_count = 0
             for j in reaching[:reach_count]:
                 if not made[j] and (first < 0 or not _surely_inside(

@@ -83,6 +83,22 @@ def _looped(source):
     return "\n".join(lines) + "\n"
 
 
+def _terms_arguments(n):
+    """The rows of the arguments of an arm's generated terms (n joints): q, v = v1, w = v2,
+    p = p_EP and g = g_B."""
+    return {"q": n, "v": n, "w": n, "p": 3, "g": 3}
+
+
+def _pose_arguments(n):
+    """The rows of the arguments of an arm's generated pose: q and p = p_EP."""
+    return {"q": n, "p": 3}
+
+
+def _bias_arguments(n):
+    """The rows of the arguments of an arm's generated bias: q, v = q' and p = p_EP."""
+    return {"q": n, "v": n, "p": 3}
+
+
 class GeneratedFunction:
     """One generated function of rows of arrays (:func:`_source`), as numpy code or, after
     :meth:`compile`, compiled by numba as one loop over the points (thread-safe).
@@ -150,8 +166,7 @@ class ArmFunction:
     def __init__(self, num_joints, source):
         self.num_joints = num_joints
         self.source = source
-        sizes = {"q": num_joints, "v": num_joints, "w": num_joints, "p": 3, "g": 3}
-        self._function = GeneratedFunction(source, "arm_terms", sizes, 9 * num_joints + 3)
+        self._function = GeneratedFunction(source, "arm_terms", _terms_arguments(num_joints), 9 * num_joints + 3)
 
     @property
     def compiled(self):
@@ -191,8 +206,8 @@ class ArmKinematicsFunction:
     def __init__(self, num_joints, pose_source, bias_source):
         self.num_joints = num_joints
         self.pose_source, self.bias_source = pose_source, bias_source
-        self._pose = GeneratedFunction(pose_source, "arm_pose", {"q": num_joints, "p": 3}, 12 + 6 * num_joints)
-        self._bias = GeneratedFunction(bias_source, "arm_bias", {"q": num_joints, "v": num_joints, "p": 3}, 6)
+        self._pose = GeneratedFunction(pose_source, "arm_pose", _pose_arguments(num_joints), 12 + 6 * num_joints)
+        self._bias = GeneratedFunction(bias_source, "arm_bias", _bias_arguments(num_joints), 6)
 
     @property
     def compiled(self):
@@ -297,7 +312,7 @@ def _generate(arm, key, joint_names, tip_name):
     if plant.num_force_elements() != 1:
         raise CmmsError(f"{arm.model}: symbolic coefficients support no force elements but gravity")
     n = len(joint_names)
-    sizes = {"q": n, "v": n, "w": n, "p": 3, "g": 3}  # q, v1, v2, p_EP, g_B
+    sizes = _terms_arguments(n)
     variables = {name: MakeVectorVariable(size, name) for name, size in sizes.items()}
     joints = [plant.GetJointByName(name, instance) for name in joint_names]
     with np.errstate(all="ignore"):  # numpy checks the FPU flags after Drake's symbolic arithmetic
@@ -315,7 +330,7 @@ def _generate_kinematics(arm, key, joint_names, tip_name):
     """:class:`ArmKinematicsFunction` of ``arm`` (parsed alone, as :func:`_generate` does)."""
     plant, instance = _parsed(arm, key, tip_name)
     n = len(joint_names)
-    sizes = {"q": n, "v": n, "p": 3}  # q, v = q' (the bias's velocities), p_EP
+    sizes = _bias_arguments(n)
     variables = {name: MakeVectorVariable(size, name) for name, size in sizes.items()}
     joints = [plant.GetJointByName(name, instance) for name in joint_names]
     symbolic = plant.ToSymbolic()
@@ -330,8 +345,7 @@ def _generate_kinematics(arm, key, joint_names, tip_name):
         J, p_BP = _point_rows(symbolic, context, frame, p_EP, columns)
         bias = symbolic.CalcBiasSpatialAcceleration(context, JacobianWrtVariable.kV, frame, p_EP, world, world)
     pose = np.concatenate([R_BE.ravel(), p_BP, J])
-    without_v = {"q": n, "p": 3}
-    return ArmKinematicsFunction(n, _source(pose, _inputs(variables), without_v, "arm_pose"),
+    return ArmKinematicsFunction(n, _source(pose, _inputs(variables), _pose_arguments(n), "arm_pose"),
                                  _source(bias.get_coeffs(), _inputs(variables), sizes, "arm_bias"))
 
 
