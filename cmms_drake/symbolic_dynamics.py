@@ -121,8 +121,15 @@ class GeneratedFunction:
         return self._loop is not None
 
     def __call__(self, arguments):
-        """The ``rows`` results over the arguments' broadcast trailing shape."""
-        shape = np.broadcast_shapes(*(x.shape[1:] for x in arguments))
+        """The ``rows`` results over the arguments' broadcast trailing shape (arrays, each with
+        its ``sizes`` rows first, else the package's error)."""
+        shapes = [np.shape(x) for x in arguments]
+        if [shape[:1] for shape in shapes] != [(size,) for size in self.sizes.values()]:
+            raise CmmsError(f"{self.name} takes arrays of {list(self.sizes.values())} rows, got shapes {shapes}")
+        try:
+            shape = np.broadcast_shapes(*(shape[1:] for shape in shapes))
+        except ValueError:
+            raise CmmsError(f"{self.name}: the arguments' shapes {shapes} do not broadcast") from None
         loop = self._loop
         if loop is None:
             out = np.empty((self.rows,) + shape)

@@ -20,6 +20,8 @@ import threading
 
 import numpy as np
 
+from cmms_drake.errors import CmmsError, check_count, plain
+
 #: Arrays of fewer bytes are numpy's own (the allocator reuses freed memory of such sizes).
 MIN_BYTES = 1 << 18
 
@@ -33,7 +35,9 @@ def empty(shape):
     """A float64 array of ``shape`` (a tuple of whole numbers), uninitialized as np.empty's: one
     of this thread's kept arrays of that shape that nothing refers to any more, else a new one
     (kept for reuse while the thread keeps fewer than :data:`MAX_BYTES`)."""
-    shape = tuple(int(n) for n in shape)
+    if not isinstance(shape, tuple):
+        raise CmmsError(f"shape must be a tuple of whole numbers >= 0, got {plain(shape)}")
+    shape = tuple(check_count(n, 0, "shape must be a tuple of whole numbers >= 0") for n in shape)
     size = 8 * int(np.prod(shape, dtype=np.int64))
     if size < MIN_BYTES:
         return np.empty(shape)

@@ -371,3 +371,7 @@ def test_a_generated_function_compiles_to_the_same_values():
     assert function.compiled
     np.testing.assert_allclose(function((q, p)), expected, rtol=1e-15, atol=0.0)
     np.testing.assert_array_equal(function((q[:, 0, 0], p[:, 0, 0])), expected[:, 0, 0])
+    for bad, what in (((q,), "takes arrays of"), ((q[:1], p), "takes arrays of"),
+                      ((q[:, :, :2], p[:, :2, :]), "do not broadcast"), ((q[:, :2], p), "do not broadcast")):
+        with pytest.raises(CmmsError, match=what):
+            function(bad)

@@ -3,7 +3,7 @@ import threading
 import numpy as np
 import pytest
 
-from cmms_drake import CmmsProblem, paper_scenario, plan, work_arrays
+from cmms_drake import CmmsError, CmmsProblem, paper_scenario, plan, work_arrays
 
 SHAPE = (6, 100, 210)  # the circuits' sums of case 5.2 at 100 gridpoints: 1 MB
 
@@ -77,3 +77,9 @@ def test_plans_of_two_threads_on_recycled_arrays_equal_one_alone():
     for sdots in planned:
         for sdot in sdots:
             np.testing.assert_array_equal(sdot, alone.sdot)
+
+
+@pytest.mark.parametrize("shape", [[6, 100], (6, -1), (6, 2.5), ("6",), (True, 3), 600])
+def test_bad_shapes_are_refused(shape):
+    with pytest.raises(CmmsError, match="shape must be a tuple of whole numbers"):
+        work_arrays.empty(shape)
