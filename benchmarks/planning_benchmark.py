@@ -102,7 +102,8 @@ def spatial(repeats, N=100):
     compiling = time.perf_counter() - started
     reference, lpp = median_times([lambda: drake.solve(grid),
                                    lambda: plan(ur5.system, "lpp", gridpoints=grid, problem=ur5)], repeats)
-    print(f"UR5 pair, N = {N}, its dynamics compiled (CmmsProblem.compile_dynamics, {compiling:.1f} s): Drake "
+    print(f"UR5 pair, N = {N}, its dynamics compiled (CmmsProblem.compile_dynamics, {compiling:.2f} s: seconds "
+          "the first time on a machine, then loaded from the cache of cmms_drake.generated_cache): Drake "
           f"Toppra {1e3 * reference:.1f} ms, LPP {1e3 * lpp:.1f} ms, ratio {lpp / reference:.2f}")
     clear_cache()  # (the rows after this one are timed with the numpy code, as a fresh process has it)
 

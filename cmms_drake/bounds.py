@@ -94,10 +94,12 @@ class CmmsProblem:
         repeated many times, as in a control loop: a UR5's terms at a plan's 199 points take
         about 0.1 ms instead of 1.2, the UR5 pair's plan a fifth less. Compiling takes seconds
         (3.4 s for the UR5's terms and kinematics, about 1 s for the paper's arms, more for arms
-        of skew axes and full inertias), once a process for arms of one structure (masses and
-        inertias included), which share the compiled functions. Plans equal those of the numpy
-        code to rounding (each compiled function is checked against it). Nothing to do where the
-        plant answers point by point."""
+        of skew axes and full inertias) the first time on a machine for arms of one structure
+        (masses and inertias included), which share the compiled functions; numba keeps their
+        code in a cache directory (:mod:`~cmms_drake.generated_cache`, ``CMMS_DRAKE_CACHE_DIR``),
+        from which later processes load it in a fraction of a second. Plans equal those of the
+        numpy code to rounding (each compiled function is checked against it). Nothing to do
+        where the plant answers point by point."""
         self.dynamics.compile_generated()
 
     def lpp(self, load_split=None, interpolation=False):

@@ -35,6 +35,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces_
 from pydrake.symbolic import Expression, ExpressionKind, MakeVectorVariable
 
+from cmms_drake import generated_cache
 from cmms_drake.errors import CmmsError, check_count
 from cmms_drake.layout import PlantLayout, arm_structure_key, plant_layout
 from cmms_drake.model import CmmsModel, arm_package_paths
@@ -142,15 +143,13 @@ class GeneratedFunction:
         return out.reshape((self.rows,) + shape)
 
     def compile(self):
-        """Compile the loop (seconds for a spatial arm's terms, once per process), check it
-        against the numpy code at random points (the package's error if they differ beyond
-        rounding) and answer with it from then on."""
+        """Compile the loop (seconds for a spatial arm's terms the first time on a machine, then
+        loaded from :mod:`~cmms_drake.generated_cache`), check it against the numpy code at random
+        points (the package's error if they differ beyond rounding) and answer with it from then on."""
         with self._lock:
             if self._loop is not None:
                 return
-            namespace = {"np": np}
-            exec(compile(_looped(self.source), f"<cmms_drake compiled {self.name}>", "exec"), namespace)
-            loop = njit(error_model="numpy")(namespace[self.name])
+            loop = generated_cache.compiled(_looped(self.source), self.name)
             rng = np.random.default_rng(0)
             probe = [rng.uniform(-2.0, 2.0, (size, 8)) for size in self.sizes.values()]
             with np.errstate(all="ignore"):  # (random values may leave an operation's domain)

@@ -13,6 +13,15 @@ import cmms_drake.planning
 WRENCH_INTERPOLATION = 1e-3
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _compiled_functions_kept_in_the_session(tmp_path_factory):
+    """The generated functions the tests compile are kept in a directory of the session's, not
+    in the user's cache (:mod:`cmms_drake.generated_cache`)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("CMMS_DRAKE_CACHE_DIR", str(tmp_path_factory.mktemp("generated")))
+        yield
+
+
 _PLANNER = cmms_drake.planning.plan
 _CHECKED = weakref.WeakSet()
 

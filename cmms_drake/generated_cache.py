@@ -1,0 +1,74 @@
+"""Compiled generated functions kept between processes.
+
+:meth:`~cmms_drake.bounds.CmmsProblem.compile_dynamics` compiles the functions generated from
+Drake's symbolic plant with numba, seconds for a spatial arm. This module writes each one's source
+to a module file of its own in a cache directory, named by a digest of its text, and numba keeps
+the machine code beside it (``cache=True``): a later process with arms of the same structure loads
+it in a fraction of a second instead of compiling it again.
+
+The directory is ``$CMMS_DRAKE_CACHE_DIR``, else ``cmms_drake`` in ``$XDG_CACHE_HOME``, else in
+``~/.cache``; setting ``CMMS_DRAKE_CACHE_DIR`` to the empty string keeps nothing on disk. Where the
+directory cannot be written the function is compiled in memory, as without a cache. A file is
+written once (to a temporary name, then renamed, so that processes compiling at once never read a
+half-written one) and never changed: its name changes with its text. Delete the directory to
+reclaim its space; nothing else needs it.
+"""
+
+import hashlib
+import importlib.util
+import os
+import pathlib
+import sys
+import threading
+
+#: What precedes a generated source: the modules it uses and numba's decorator (``cache`` for a
+#: module file: numba caches only functions of files).
+_HEADER = 'import numpy as np\nfrom numba import njit\n\n\n@njit(cache={cache}, error_model="numpy")\n'
+
+
+def directory():
+    """The cache directory (a ``pathlib.Path``), or None where ``CMMS_DRAKE_CACHE_DIR`` is empty."""
+    chosen = os.environ.get("CMMS_DRAKE_CACHE_DIR")
+    if chosen is not None:
+        return pathlib.Path(chosen) if chosen else None
+    home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return pathlib.Path(home) / "cmms_drake"
+
+
+def compiled(source, name):
+    """numba's compilation of the function ``name`` that ``source`` (Python, using ``np``) defines:
+    from its module file in :func:`directory` (numba compiles it on its first call and later
+    processes load that), else compiled in memory."""
+    path = _module_file(_HEADER.format(cache=True) + source, name)
+    if path is not None:
+        module_name = f"cmms_drake_generated_{path.stem}"
+        spec = importlib.util.spec_from_file_location(module_name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[module_name] = module  # (numba imports it by name to load its cache)
+        try:
+            spec.loader.exec_module(module)
+            return getattr(module, name)
+        except RuntimeError:  # numba's: nowhere to write its cache beside the file or in its own
+            del sys.modules[module_name]
+    namespace = {}
+    exec(compile(_HEADER.format(cache=False) + source, f"<cmms_drake compiled {name}>", "exec"), namespace)
+    return namespace[name]
+
+
+def _module_file(text, name):
+    """The module file holding ``text`` in the cache directory, written if it is not there; None
+    where there is no directory or it cannot be written."""
+    folder = directory()
+    if folder is None:
+        return None
+    path = folder / f"{name}_{hashlib.sha256(text.encode()).hexdigest()[:24]}.py"
+    try:
+        if path.is_file() and path.read_text() == text:
+            return path
+        folder.mkdir(parents=True, exist_ok=True)
+        temporary = path.with_name(f"{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp")
+        temporary.write_text(text)
+        os.replace(temporary, path)
+    except (OSError, UnicodeDecodeError):
+        return None
+    return path
