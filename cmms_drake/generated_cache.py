@@ -62,13 +62,22 @@ def _module_file(text, name):
     if folder is None:
         return None
     path = folder / f"{name}_{hashlib.sha256(text.encode()).hexdigest()[:24]}.py"
+    temporary = path.with_name(f"{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp")
     try:
         if path.is_file() and path.read_text() == text:
             return path
         folder.mkdir(parents=True, exist_ok=True)
-        temporary = path.with_name(f"{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp")
         temporary.write_text(text)
         os.replace(temporary, path)
     except (OSError, UnicodeDecodeError):
+        _remove(temporary)
         return None
     return path
+
+
+def _remove(path):
+    """Delete ``path`` if it is there (what a failed write left), whatever stops that."""
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:
+        pass
