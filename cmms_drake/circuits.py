@@ -42,6 +42,10 @@ RANK_TOLERANCE = 1e-10
 MINOR_TOLERANCE = 1e-12
 #: Beyond this many circuits per point the LP answers instead (their count is C(rows, r + 1)).
 MAX_CIRCUITS = 5000
+#: Circuits whose sums :func:`_circuit_terms` makes before writing them out together: their sums
+#: of a point are 32 float64 in a row of its output, four cache lines, where one circuit's fill an
+#: eighth of one (20% of its time for the UR5 pair's 792 circuits).
+_BLOCK = 32
 #: A circuit needs its internal-force rows alone (no torque) to hold to this share of their scale.
 FEASIBILITY_TOLERANCE = 1e-9
 
@@ -256,7 +260,8 @@ def circuits(rows):
     """The :class:`Circuits` of the slab rows' G (their minors on rows scaled to unit G norm)."""
     support, index, scale, by_row, minors, complete = _scaled_minors(rows)
     sums = _circuit_terms(minors, index, support, *by_row, rows.lower, rows.upper, rows.torque,
-                          work_arrays.empty((6, minors.shape[1], index.shape[0])))
+                          work_arrays.empty((6, minors.shape[1], index.shape[0])),
+                          work_arrays.empty((_BLOCK, 6, minors.shape[1])))
     return Circuits(support, complete, *sums, minors.T, index, scale)
 
 
@@ -298,20 +303,24 @@ def _point_last(G, offset, u_coef, x_coef):
 
 
 @njit(cache=True)
-def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque, sums):
+def _circuit_terms(minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque, sums, block):
     """The six sums of :class:`Circuits`, written into ``sums`` (6, m, C) and returned, each
     circuit's lambda taken from the minors (T_r, m) as :meth:`Circuits.weights` takes it (and not
     kept: the planner needs the sums alone); the rows' scale, offset, u_coef and x_coef given as
     (rows, m). A circuit's sums are made for all points at once, the points innermost, where the
-    loops vectorize (each point's sums in the same order as point by point)."""
-    m, C, size = minors.shape[1], index.shape[0], index.shape[1]
-    values, largest, circuit = np.empty((size, m)), np.empty(m), np.empty((6, m))
-    for c in range(C):
-        _circuit_sums(c, minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque, values, largest,
-                      circuit)
-        for sum_ in range(6):
+    loops vectorize (each point's sums in the same order as point by point), and written out
+    from ``block`` (B, 6, m) B circuits at a time."""
+    m, C, size, B = minors.shape[1], index.shape[0], index.shape[1], block.shape[0]
+    values, largest = np.empty((size, m)), np.empty(m)
+    for first in range(0, C, B):
+        count = min(B, C - first)
+        for j in range(count):
+            _circuit_sums(first + j, minors, index, support, scale, offset, u_coef, x_coef, lower, upper, torque,
+                          values, largest, block[j])
+        for sum_ in range(6):  # (B sums in a row of ``sums``; one circuit's would each touch a cache line)
             for point in range(m):
-                sums[sum_, point, c] = circuit[sum_, point]
+                for j in range(count):
+                    sums[sum_, point, first + j] = block[j, sum_, point]
     return sums
 
 
