@@ -1,5 +1,6 @@
 """SymbolicCoefficients against PathDynamics and the numeric plant; its cache and its threads."""
 
+import re
 import threading
 import time
 
@@ -355,6 +356,27 @@ def test_a_compiled_problem_plans_as_before():
         CmmsProblem(paper_scenario("5.1")).compile_dynamics()  # planar arms: their terms alone
     finally:
         clear_cache()
+
+
+def test_temporaries_are_released_after_their_last_use():
+    """The numpy code deletes each temporary after the line that reads it last (so that its memory
+    is reused at once), and computes what the source computes, bit for bit (the UR5's terms)."""
+    source = ("def f(q, out):\n    q0 = q[0]\n    t2 = q0 * 2.0\n    t3 = t2 + q0\n    out[0] = t3\n"
+              "    t5 = np.sin(t2)\n    out[1] = t5 * t2\n")
+    assert symbolic_dynamics._released(source) == (
+        "def f(q, out):\n    q0 = q[0]\n    t2 = q0 * 2.0\n    t3 = t2 + q0\n    out[0] = t3\n    del t3\n"
+        "    t5 = np.sin(t2)\n    out[1] = t5 * t2\n    del t2, t5\n")
+    function = CmmsProblem(ur5_system()).dynamics._symbolic.functions[0]._function
+    lines = symbolic_dynamics._released(function.source).splitlines()
+    for k, line in enumerate(lines):
+        if line.startswith("    del "):
+            for name in line[8:].split(", "):
+                assert not any(re.search(rf"\b{name}\b", later) for later in lines[k + 1:]), name
+    assert sum(line.startswith("    del ") for line in lines) > 100
+    arguments = [np.random.default_rng(3).uniform(-1.0, 1.0, (size, 2, 50)) for size in function.sizes.values()]
+    plain = np.empty((function.rows, 2, 50))
+    symbolic_dynamics._compiled(function.source, function.name)(*arguments, plain)
+    np.testing.assert_array_equal(function(arguments), plain)
 
 
 def test_a_generated_function_compiles_to_the_same_values():
