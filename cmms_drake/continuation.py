@@ -205,6 +205,85 @@ def _join(points):
     return _Points(*(np.concatenate(parts) for parts in zip(*points)))
 
 
+def _driven(steps, kinematics):
+    """What the generator ``steps`` returns, each of its requests (a method's name of
+    :class:`_ArmKinematics` and its arguments) answered by ``kinematics``.
+
+    The joint path's evaluation is written as such steps so that :func:`evaluate_together` can
+    step several arms at once and answer their requests together.
+    """
+    answer = None
+    while True:
+        try:
+            request = steps.send(answer)
+        except StopIteration as done:
+            return done.value
+        answer = _answer(kinematics, request)
+
+
+def _answer(kinematics, request):
+    """``kinematics``' answer to ``request`` (name, *arguments)."""
+    name, *arguments = request
+    return getattr(kinematics, name)(*arguments)
+
+
+def evaluate_together(arm_paths, s):
+    """``[arm.evaluate_many(s) for arm in arm_paths]``, the :class:`ContinuationJointPath` among them
+    stepped together: the Newton steps' poses and Jacobians and the bias accelerations of arms
+    of one structure, where generated kinematics answer, are asked in one call of their
+    function for all those arms (numpy's dispatch of its thousands of operations is paid once,
+    not once an arm). The same values as one arm after the other; the error raised is that of
+    the first arm (in order) that fails, as then.
+    """
+    results, errors, steps = {}, {}, {}
+    for k, arm in enumerate(arm_paths):
+        if isinstance(arm, ContinuationJointPath):
+            steps[k] = arm._evaluation(s)
+        else:
+            try:
+                results[k] = arm.evaluate_many(s)
+            except Exception as error:  # (raised below if no arm before it fails)
+                errors[k] = error
+    answers = dict.fromkeys(steps)
+    while steps:
+        requests = {}
+        for k in list(steps):
+            try:
+                requests[k] = steps[k].send(answers[k])
+            except StopIteration as done:
+                results[k] = done.value
+                del steps[k]
+            except Exception as error:
+                errors[k] = error
+                del steps[k]
+        answers = _answers(requests, {k: arm_paths[k]._kinematics for k in requests})
+    if errors:
+        raise errors[min(errors)]
+    return [results[k] for k in range(len(arm_paths))]
+
+
+def _answers(requests, kinematics):
+    """The answers to the arms' ``requests`` (arm -> request), each arm's ``kinematics``
+    (arm -> _ArmKinematics): those its generated kinematics would answer that share a function
+    with another arm's in one call (:meth:`~cmms_drake.symbolic_dynamics.PlacedArmKinematics.together`),
+    the others one by one."""
+    shared = {}
+    for k, request in requests.items():
+        generated = kinematics[k].generated_for(request)
+        key = (k,) if generated is None else (request[0], id(generated.function))
+        shared.setdefault(key, []).append((k, generated))
+    answers = {}
+    for arms in shared.values():
+        if len(arms) == 1:
+            k = arms[0][0]
+            answers[k] = _answer(kinematics[k], requests[k])
+            continue
+        placed = [generated for _, generated in arms]
+        values = type(placed[0]).together(requests[arms[0][0]][0], placed, [requests[k][1:] for k, _ in arms])
+        answers.update((k, value) for (k, _), value in zip(arms, values))
+    return answers
+
+
 class _Task(NamedTuple):
     """SVDs of m task Jacobians J (m, 6, n) truncated to rank r: J ~ U diag(S) V^T."""
 
@@ -322,10 +401,20 @@ class _ArmKinematics:
         plant = self.plant.ToAutoDiffXd()
         self._autodiff = (plant, plant.CreateDefaultContext(), plant.get_frame(self.frame.index()))
 
+    def generated_for(self, request):
+        """The generated kinematics (a :class:`~cmms_drake.symbolic_dynamics.PlacedArmKinematics`)
+        that answer ``request`` (a method's name and arguments), None where the plant does."""
+        name, q, *_ = request
+        return self._generated if name in ("pose_and_jacobian", "bias") and self._answers_generated(q) else None
+
+    def _answers_generated(self, q):
+        """Whether the generated kinematics answer for the configurations q (m, n)."""
+        return self._generated is not None and len(q) >= GENERATED_POINTS
+
     def pose_and_jacobian(self, q):
         """X_WO of the held object and J at the m configurations q (m, n): R (m, 3, 3), p (m, 3),
         J (m, 6, n) (rad and m per unit joint motion)."""
-        if self._generated is not None and len(q) >= GENERATED_POINTS:
+        if self._answers_generated(q):
             return self._generated.pose_and_jacobian(q)
         plant, world = self.plant, self.plant.world_frame()
         m = len(q)
@@ -341,7 +430,7 @@ class _ArmKinematics:
 
     def bias(self, q, dq):
         """Jdot q' = [alpha; a] of the point of E at O for v = q' (m, 6), per unit s^2."""
-        if self._generated is not None and len(q) >= GENERATED_POINTS:
+        if self._answers_generated(q):
             return self._generated.bias(q, dq)
         plant, world = self.plant, self.plant.world_frame()
         out = np.empty((len(q), 6))
@@ -508,7 +597,12 @@ class ContinuationJointPath:
             (q, dq, ddq), each shape (m, n): q (rad or m) with |pose error| <= 1e-12, q' = J^+ V
             (per unit s) and q'' its exact s-derivative (per unit s^2).
         """
-        points = self._evaluate(self._parameters(s), singularities=False)
+        return _driven(self._evaluation(s), self._kinematics)
+
+    def _evaluation(self, s):
+        """:meth:`evaluate_many` as steps (:func:`_driven`; :func:`evaluate_together` steps
+        several arms' at once)."""
+        points = yield from self._evaluating(self._parameters(s), False)
         return points.q, points.dq, points.ddq
 
     def evaluate(self, s):
@@ -599,12 +693,16 @@ class ContinuationJointPath:
         Returns (q, J (m, 6, n) at q, residual (m,), converged (m,)): minimum-norm steps J^+ e until
         |e| <= POSE_TOLERANCE; a point that moves more than MAX_CORRECTION fails.
         """
+        return _driven(self._correcting(q, target), self._kinematics)
+
+    def _correcting(self, q, target):
+        """:meth:`_correct` as steps (:func:`_driven`)."""
         q, start = q.copy(), q.copy()
         m = len(q)
         J, residual = np.empty((m, 6, self.num_positions)), np.full(m, np.inf)
         active = np.arange(m)
         for iteration in range(MAX_NEWTON_ITERATIONS + 1):
-            R, p, J[active] = self._kinematics.pose_and_jacobian(q[active])
+            R, p, J[active] = yield ("pose_and_jacobian", q[active])
             error = _pose_error(_take(target, active), R, p)
             residual[active] = np.linalg.norm(error, axis=1)
             moving = residual[active] > POSE_TOLERANCE
@@ -627,27 +725,37 @@ class ContinuationJointPath:
         the SVD, and there is no range to check: an invertible J's range is all motions (the
         check would compare V with itself up to rounding), and a singular one is only reached
         where the margin waives the check. A J singular to LU takes the SVD's route."""
+        return _driven(self._finishing(s, q, J, target, singularities), self._kinematics)
+
+    def _finishing(self, s, q, J, target, singularities=True):
+        """:meth:`_finish` as steps (:func:`_driven`)."""
         if self._rank == 6 == self.num_positions:
             try:
-                return self._finish_square(s, q, J, target, singularities)
+                dq = np.linalg.solve(J, target.V[..., None])[..., 0]
             except np.linalg.LinAlgError:
                 pass
+            else:
+                bias = yield ("bias", q, dq)
+                try:
+                    return self._finish_square(s, q, J, target, dq, bias, singularities)
+                except np.linalg.LinAlgError:
+                    pass
         task = _Task.of(J, self._rank)
         self._check_range(task, target.V, s, "velocity V")
         dq = task.solve(target.V)
-        rhs = target.A - self._kinematics.bias(q, dq)
+        rhs = target.A - (yield ("bias", q, dq))
         self._check_range(task, rhs, s, "acceleration A - Jdot q'")
         ddq = task.solve(rhs)
         if not self._redundant:
             return _Points(s, q, dq, ddq, task.margin(), self._signs(J))
-        rate = self._kinematics.jacobian_rate(q, dq)
+        rate = yield ("jacobian_rate", q, dq)
         ddq += task.null_part(np.einsum("min,mi->mn", rate, task.solve_transposed(dq)))
         return _Points(s, q, dq, ddq, task.margin(), np.zeros(len(s)))
 
-    def _finish_square(self, s, q, J, target, singularities):
-        """:meth:`_finish` by LU for square J of full rank; raises LinAlgError if one is singular."""
-        dq = np.linalg.solve(J, target.V[..., None])[..., 0]
-        ddq = np.linalg.solve(J, (target.A - self._kinematics.bias(q, dq))[..., None])[..., 0]
+    def _finish_square(self, s, q, J, target, dq, bias, singularities):
+        """:meth:`_finish` by LU for square J of full rank, from q' = J^-1 V and the bias at it;
+        raises LinAlgError if J is singular."""
+        ddq = np.linalg.solve(J, (target.A - bias)[..., None])[..., 0]
         if not singularities:
             return _Points(s, q, dq, ddq, np.full(len(s), np.nan), np.full(len(s), np.nan))
         return _Points(s, q, dq, ddq, _Task.margins(J), self._signs(J))
@@ -685,8 +793,12 @@ class ContinuationJointPath:
 
     def _step(self, start, s):
         """Predict from ``start`` and correct at s (m,): (q, J, target, residual, converged)."""
+        return _driven(self._stepping(start, s), self._kinematics)
+
+    def _stepping(self, start, s):
+        """:meth:`_step` as steps (:func:`_driven`)."""
         target = self._path.evaluate_many(s)
-        q, J, residual, ok = self._correct(self._predict(start, s), target)
+        q, J, residual, ok = yield from self._correcting(self._predict(start, s), target)
         return q, J, target, residual, ok
 
     def _follow(self, start, s_end):
@@ -720,18 +832,27 @@ class ContinuationJointPath:
     def _points(self, s, singularities=True):
         """The _Points at s (m,), each from its nearest sample (raises _Lost); their margins and
         signs NaN unless ``singularities`` (or they needed more steps) where J is square."""
+        return _driven(self._pointing(s, singularities), self._kinematics)
+
+    def _pointing(self, s, singularities):
+        """:meth:`_points` as steps (:func:`_driven`; the points that need more steps than one
+        take them on their own)."""
         samples = self._samples
         nearest = np.clip(np.rint(s * (self._num_samples - 1)).astype(int), 0, len(samples.s) - 1)
         start = _take(samples, nearest)
-        q, J, target, residual, ok = self._step(start, s)
-        parts = [self._finish(s[ok], q[ok], J[ok], _take(target, ok), singularities)]
+        q, J, target, residual, ok = yield from self._stepping(start, s)
+        parts = [(yield from self._finishing(s[ok], q[ok], J[ok], _take(target, ok), singularities))]
         parts += [self._follow(_take(start, [i]), s[i]) for i in np.flatnonzero(~ok)]
         order = np.concatenate([np.flatnonzero(ok), np.flatnonzero(~ok)])
         return _take(_join(parts), np.argsort(order))
 
     def _evaluate(self, s, singularities=True):
+        return _driven(self._evaluating(s, singularities), self._kinematics)
+
+    def _evaluating(self, s, singularities):
+        """:meth:`_evaluate` as steps (:func:`_driven`)."""
         try:
-            return self._points(s, singularities)
+            return (yield from self._pointing(s, singularities))
         except _Lost as lost:
             raise UnreachableError(self._lost_problem(lost)[1]) from None
 

@@ -16,6 +16,7 @@ from numba import njit
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.trajectories import Trajectory
 
+from cmms_drake import continuation
 from cmms_drake.errors import CmmsError, UnreachableError
 from cmms_drake.pose_path import PlanarPosePath
 
@@ -347,7 +348,7 @@ class SystemJointPath:
             UnreachableError: naming the first unreachable s and the arm.
         """
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        parts = [arm.evaluate_many(s) for arm in self.arm_paths]
+        parts = continuation.evaluate_together(self.arm_paths, s)
         return JointPathPoint(*(np.concatenate(kind, axis=1) for kind in zip(*parts)))
 
     def evaluate(self, s):

@@ -279,15 +279,35 @@ class PlacedArmKinematics:
     def pose_and_jacobian(self, q):
         """X_WO and J of O's point at q (m, n): R (m, 3, 3), p (m, 3) and J (m, 6, n), rows
         [w; v] in the world."""
-        m, n = q.shape
-        out = self.function.pose(np.ascontiguousarray(q.T), self._p_EO)
+        return self._posed(self.function.pose(np.ascontiguousarray(q.T), self._p_EO))
+
+    def bias(self, q, dq):
+        """Jdot q' = [alpha; a] of O's point for v = q' (m, 6), in the world."""
+        return self._biased(self.function.bias(np.ascontiguousarray(q.T), np.ascontiguousarray(dq.T), self._p_EO))
+
+    @staticmethod
+    def together(name, placed, arguments):
+        """``[arm.<name>(*a) for arm, a in zip(placed, arguments)]`` (name "pose_and_jacobian" or
+        "bias") for placed arms of one function, in one call of it: their points side by side
+        (each arm's values as its own call's)."""
+        counts = [len(parts[0]) for parts in arguments]
+        rows = [np.ascontiguousarray(np.concatenate(parts).T) for parts in zip(*arguments)]  # q (n, M), dq
+        p_EO = np.concatenate([np.broadcast_to(arm._p_EO, (3, count)) for arm, count in zip(placed, counts)], axis=1)
+        function = placed[0].function
+        out = function.pose(*rows, p_EO) if name == "pose_and_jacobian" else function.bias(*rows, p_EO)
+        answer = PlacedArmKinematics._posed if name == "pose_and_jacobian" else PlacedArmKinematics._biased
+        parts = np.split(out, np.cumsum(counts)[:-1], axis=1)
+        return [answer(arm, np.ascontiguousarray(part)) for arm, part in zip(placed, parts)]
+
+    def _posed(self, out):
+        """:meth:`pose_and_jacobian` from the function's pose (12 + 6 n, m)."""
+        m, n = out.shape[1], (out.shape[0] - 12) // 6
         R = self._R_WB @ out[:9].T.reshape(m, 3, 3) @ self._R_EO
         J, p = _in_world(self._R_WB, self._p_WB, out[12:], out[9:12], n)
         return R, p, J
 
-    def bias(self, q, dq):
-        """Jdot q' = [alpha; a] of O's point for v = q' (m, 6), in the world."""
-        out = self.function.bias(np.ascontiguousarray(q.T), np.ascontiguousarray(dq.T), self._p_EO)
+    def _biased(self, out):
+        """:meth:`bias` from the function's bias (6, m)."""
         return (self._R_WB @ out.reshape(2, 3, -1)).reshape(6, -1).T
 
 

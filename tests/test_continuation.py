@@ -8,6 +8,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, SpatialInertia
 
+from cmms_drake import continuation
 from cmms_drake.continuation import ContinuationJointPath, clear_marches
 from cmms_drake.errors import CmmsError, UnreachableError
 from cmms_drake.model import ARM_URL, add_package_path
@@ -517,3 +518,63 @@ def test_the_start_ik_ignores_the_other_arms_limits():
                                        np.array([0.5, 1.5, -2.0]), "arm 2")
     np.testing.assert_allclose(joint_path.sample_positions, closed_form(joint_path.sample_parameters, 1.0),
                                atol=1e-9)
+
+
+def ur5_arm_paths():
+    """The UR5 pair's two continuations (one generated kinematics function for both)."""
+    import cmms_drake
+    try:
+        system = cmms_drake.ur5_pair(velocity_limits=None)
+    except cmms_drake.MissingExtraError as error:
+        pytest.skip(str(error))
+    return cmms_drake.CmmsProblem(system).dynamics.joint_path.arm_paths
+
+
+class Failing:
+    """An arm path whose evaluation fails with ``message``."""
+
+    def __init__(self, message):
+        self.message = message
+
+    def evaluate_many(self, s):
+        raise UnreachableError(self.message)
+
+
+def test_arms_stepped_together_equal_one_by_one(monkeypatch):
+    """evaluate_together asks the UR5s' generated kinematics in one call a step for all arms (three
+    here, the first twice) and gives what each arm gives alone, bit for bit, at a plan's points
+    and at random ones, and with an arm of another kind between them."""
+    arms = ur5_arm_paths()
+    function = arms[0]._kinematics._generated.function
+    assert arms[1]._kinematics._generated.function is function
+    calls = []
+    for name in ("pose", "bias"):
+        monkeypatch.setattr(function, name, (lambda call: lambda *a: calls.append(call) or call(*a))(getattr(function, name)))
+    for s in (np.linspace(0.0, 1.0, 199), np.random.default_rng(8).uniform(0.0, 1.0, 40)):
+        calls.clear()
+        alone = [arm.evaluate_many(s) for arm in arms]
+        asked_alone = len(calls)
+        calls.clear()
+        together = continuation.evaluate_together([arms[0], *arms], s)
+        assert asked_alone >= 6 and len(calls) == asked_alone // 2  # three arms in the calls of one
+        for one, other in zip([alone[0], *alone], together):
+            for part, value in zip(one, other):
+                np.testing.assert_array_equal(part, value)
+    planar = planar_joint_path(np.array([0.6, 1.2, -0.4]))
+    s = np.linspace(0.0, 1.0, 30)
+    mixed = continuation.evaluate_together([arms[0], planar, arms[1]], s)
+    for arm, value in zip([arms[0], planar, arms[1]], mixed):
+        for part, expected in zip(value, arm.evaluate_many(s)):
+            np.testing.assert_array_equal(part, expected)
+
+
+def test_arms_stepped_together_raise_the_first_arms_error():
+    """The error of the first arm that fails, in order, as one arm after the other would raise."""
+    arms = ur5_arm_paths()
+    s = np.linspace(0.0, 1.0, 20)
+    with pytest.raises(UnreachableError, match="second"):
+        continuation.evaluate_together([arms[0], Failing("second"), arms[1], Failing("fourth")], s)
+    with pytest.raises(UnreachableError, match="first"):
+        continuation.evaluate_together([Failing("first"), arms[0]], np.array([0.5, 2.0]))
+    with pytest.raises(CmmsError, match=r"values in \[0, 1\]"):
+        continuation.evaluate_together([arms[0], Failing("second")], np.array([0.5, 2.0]))
