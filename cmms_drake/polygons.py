@@ -128,6 +128,7 @@ def _cut_all(lines, verts, count, planes, rows, taken, shear, scratch_lines, scr
     if count == 0:
         return 0
     u_low, u_high, x_low, x_high = _bounding_box(verts, count)
+    given_lines, given_verts = lines, verts
     for k in range(taken):
         j = rows[k]
         a, b, c = planes[j, 0] + shear * planes[j, 1], planes[j, 1], planes[j, 2]
@@ -136,12 +137,14 @@ def _cut_all(lines, verts, count, planes, rows, taken, shear, scratch_lines, scr
         m = _cut(lines, verts, count, a, b, c, float(j), scratch_lines, scratch_verts, distance)
         if m == -1:
             continue
-        count = m
-        _copy_rows(lines, scratch_lines, count)
-        _copy_rows(verts, scratch_verts, count)
+        count = m  # the cut polygon is in the scratch arrays: they swap roles (no copy a cut)
+        lines, scratch_lines, verts, scratch_verts = scratch_lines, lines, scratch_verts, verts
         if count == 0:
             break
         u_low, u_high, x_low, x_high = _bounding_box(verts, count)
+    if lines is not given_lines:
+        _copy_rows(given_lines, lines, count)
+        _copy_rows(given_verts, verts, count)
     return count
 
 
