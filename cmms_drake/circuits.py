@@ -201,13 +201,18 @@ def _internal_basis(K):
 
 
 def _row_space(G):
-    """G (m, rows, d) in coordinates of the span of its columns over all points: (m, rows, r).
-    (Where a point's own span is smaller, its circuits are incomplete: see :class:`Circuits`.)"""
+    """G (m, rows, d) in coordinates of the span of its columns over all points: (m, rows, r);
+    G itself where that span is all d dimensions (its circuits and their minors are the same, up
+    to sign, in any basis). (Where a point's own span is smaller, its circuits are incomplete:
+    see :class:`Circuits`.)"""
     if G.shape[2] == 0:
         return G
-    _, S, Vt = np.linalg.svd(G.reshape(-1, G.shape[2]), full_matrices=False)
+    flat = G.reshape(-1, G.shape[2])
+    _, S, Vt = np.linalg.svd(flat, full_matrices=False)
     rank = int((S > RANK_TOLERANCE * max(S[0], 1e-300)).sum())
-    return G @ Vt[:rank].T
+    if rank == G.shape[2]:
+        return G
+    return (flat @ Vt[:rank].T).reshape(G.shape[0], G.shape[1], rank)  # (one product, not m small ones: half the time)
 
 
 @functools.lru_cache(maxsize=None)
