@@ -62,6 +62,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceIndex
 from pydrake.solvers import Solve
 
+from cmms_drake import square_solves
 from cmms_drake.errors import CmmsError, UnreachableError, check_count, plain
 from cmms_drake.pose_path import as_pose_path
 
@@ -330,12 +331,18 @@ class _Task(NamedTuple):
 def _newton_steps(J, error, rank):
     """The minimum-norm steps J^+ e (m, n) for J (m, 6, n) of rank ``rank`` and e (m, 6): by LU
     where every J is square (J^+ = J^-1; cheaper than the SVD), else by :class:`_Task`."""
-    if J.shape[1] == J.shape[2] == rank:
-        try:
-            return np.linalg.solve(J, error[..., None])[..., 0]
-        except np.linalg.LinAlgError:  # a singular J: the SVD's truncated inverse
-            pass
-    return _Task.of(J, rank).solve(error)
+    factors = _square_factors(J, rank)
+    return _Task.of(J, rank).solve(error) if factors is None else square_solves.solve(*factors, error)
+
+
+def _square_factors(J, rank):
+    """The LU factors of task Jacobians J (m, 6, n) (:func:`~cmms_drake.square_solves.factor`)
+    where all are square of full rank ``rank``, else None: where one is singular to LU, or the
+    arm is redundant, the SVD's route (its truncated inverse) answers."""
+    if not J.shape[1] == J.shape[2] == rank:
+        return None
+    LU, swaps, singular = square_solves.factor(np.ascontiguousarray(J))
+    return None if singular.any() else (LU, swaps)
 
 
 def _rotation_log(R):
@@ -729,17 +736,13 @@ class ContinuationJointPath:
 
     def _finishing(self, s, q, J, target, singularities=True):
         """:meth:`_finish` as steps (:func:`_driven`)."""
-        if self._rank == 6 == self.num_positions:
-            try:
-                dq = np.linalg.solve(J, target.V[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                pass
-            else:
-                bias = yield ("bias", q, dq)
-                try:
-                    return self._finish_square(s, q, J, target, dq, bias, singularities)
-                except np.linalg.LinAlgError:
-                    pass
+        factors = _square_factors(J, self._rank)
+        if factors is not None:  # (q' and q'' from one factorization)
+            dq = square_solves.solve(*factors, target.V)
+            ddq = square_solves.solve(*factors, target.A - (yield ("bias", q, dq)))
+            if not singularities:
+                return _Points(s, q, dq, ddq, np.full(len(s), np.nan), np.full(len(s), np.nan))
+            return _Points(s, q, dq, ddq, _Task.margins(J), self._signs(J))
         task = _Task.of(J, self._rank)
         self._check_range(task, target.V, s, "velocity V")
         dq = task.solve(target.V)
@@ -751,14 +754,6 @@ class ContinuationJointPath:
         rate = yield ("jacobian_rate", q, dq)
         ddq += task.null_part(np.einsum("min,mi->mn", rate, task.solve_transposed(dq)))
         return _Points(s, q, dq, ddq, task.margin(), np.zeros(len(s)))
-
-    def _finish_square(self, s, q, J, target, dq, bias, singularities):
-        """:meth:`_finish` by LU for square J of full rank, from q' = J^-1 V and the bias at it;
-        raises LinAlgError if J is singular."""
-        ddq = np.linalg.solve(J, (target.A - bias)[..., None])[..., 0]
-        if not singularities:
-            return _Points(s, q, dq, ddq, np.full(len(s), np.nan), np.full(len(s), np.nan))
-        return _Points(s, q, dq, ddq, _Task.margins(J), self._signs(J))
 
     def _signs(self, J):
         """The signs (m,) of det(U0^T J) for J (m, 6, n), n = r."""

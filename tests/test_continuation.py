@@ -404,10 +404,7 @@ def test_square_jacobians_take_lu_solves_that_equal_the_svds_route(monkeypatch):
     s = np.random.default_rng(5).uniform(0.0, 1.0, 40)
     by_lu = joint_path.evaluate_many(s), joint_path.singularity_margin_at(s)
 
-    def singular(*args):
-        raise np.linalg.LinAlgError("Singular matrix")
-
-    monkeypatch.setattr(ContinuationJointPath, "_finish_square", singular)  # every J: the SVD's route
+    monkeypatch.setattr(continuation, "_square_factors", lambda J, rank: None)  # every J: the SVD's route
     by_svd = joint_path.evaluate_many(s), joint_path.singularity_margin_at(s)
     for lu, svd in zip((*by_lu[0], by_lu[1]), (*by_svd[0], by_svd[1])):
         np.testing.assert_allclose(lu, svd, rtol=1e-12, atol=1e-12)
