@@ -545,8 +545,15 @@ def test_arms_stepped_together_equal_one_by_one(monkeypatch):
     function = arms[0]._kinematics._generated.function
     assert arms[1]._kinematics._generated.function is function
     calls = []
+
+    def counted(call):
+        def counting(*arguments):
+            calls.append(call)
+            return call(*arguments)
+        return counting
+
     for name in ("pose", "bias"):
-        monkeypatch.setattr(function, name, (lambda call: lambda *a: calls.append(call) or call(*a))(getattr(function, name)))
+        monkeypatch.setattr(function, name, counted(getattr(function, name)))
     for s in (np.linspace(0.0, 1.0, 199), np.random.default_rng(8).uniform(0.0, 1.0, 40)):
         calls.clear()
         alone = [arm.evaluate_many(s) for arm in arms]
