@@ -17,7 +17,12 @@ operation is written in the numpy code's order, so the results are bit-identical
 The planners' stages (:class:`~cmms_drake.stages.SplitStage`) ask their questions through
 :func:`extremes_at_speed`, :func:`extremes_on_line` and :func:`alphas_at_speed`, which take a
 stage's :class:`~cmms_drake.old.StageRows` and apply :func:`~cmms_drake.old.at_speed`,
-:func:`~cmms_drake.old.on_line` and :func:`~cmms_drake.old.bounded` in compiled code.
+:func:`~cmms_drake.old.on_line` and :func:`~cmms_drake.old.bounded` in compiled code. The
+compiled passes (:mod:`cmms_drake.split_passes`) ask :func:`hinted_at_speed` and
+:func:`hinted_on_line` instead: the same searches, started from the curves that bounded the last
+search of their kind, which answer most of them from a few candidates after a check that they
+bound the envelopes everywhere (:func:`_hinted`); their values equal the full search's to
+rounding, not bit for bit.
 
 Coefficients should be finite float64; limits may be infinite. The kernels are compiled with
 numba (``cache=True``: the first call after an install compiles, in seconds, once for each kind of
@@ -198,18 +203,23 @@ def optimal_load_distribution(a0, a1, b0, b1, lower, upper, alpha_low, alpha_hig
 @njit(cache=True, error_model="numpy")
 def workspace(rows):
     """Work arrays for the searches over up to ``rows`` rows: the kept rows' indices, the
-    curves, the candidates and their envelopes f and g, and the rows of :func:`_y_rows`. A
-    caller that searches many times hands one to each search (as the planners' passes do):
-    allocating them costs a seventh of a search."""
-    candidates = 4 * rows * max(rows - 1, 0) + 3
+    curves, the candidates and their envelopes f and g, the rows of :func:`_y_rows`, and the warm
+    starts of :func:`hinted_at_speed` and :func:`hinted_on_line` (:data:`HINTS` rows of
+    :func:`_hinted`'s hint, none yet). A caller that searches many times hands one to each search
+    (as the planners' passes do): allocating them costs a seventh of a search."""
+    candidates = 4 * rows * max(rows - 1, 0) + 7
     return (np.empty(rows, dtype=np.int64), np.empty((4, 2 * rows)), np.empty(candidates), np.empty(candidates),
-            np.empty(candidates), np.empty((6, rows)))
+            np.empty(candidates), np.empty((6, rows)), np.full((HINTS, 8), -1, dtype=np.int64))
+
+
+#: The warm starts a workspace keeps: one for each kind of question a pass asks in turn.
+HINTS = 5
 
 
 @njit(cache=True, error_model="numpy")
 def _optimal(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, work):
     """:func:`optimal_load_distribution` in the work arrays ``work`` (:func:`workspace`)."""
-    kept_buffer, curves, alpha_buffer, f_buffer, g_buffer, _ = work
+    kept_buffer, curves, alpha_buffer, f_buffer, g_buffer = work[0], work[1], work[2], work[3], work[4]
     holds, kept = _kept_rows(a0, a1, b0, b1, lower, upper, kept_buffer)
     if not holds:
         return False, np.nan, np.nan, np.nan, np.nan
@@ -228,6 +238,161 @@ def _optimal(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, work):
     i_max = _best(alphas, f, 1.0, count)
     i_min = _best(alphas, g, -1.0, count)
     return True, g[i_min], f[i_max], alphas[i_min], alphas[i_max]
+
+
+@njit(cache=True, error_model="numpy")
+def _hinted(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, work, slot):
+    """:func:`_optimal`, warm-started from the hint ``work[6][slot]``, which it updates.
+
+    The last search of this kind (a pass's previous stage) left there the limit curves of eq.
+    (31) that bound its optimum (row and limit of each): for the largest y a curve active at it
+    that does not decrease before it and one that does not increase after it, for the least y
+    their mirrors. Where the optimum has moved little along the path, the optimum now is where
+    those curves meet again. :func:`_warm` evaluates the envelopes there, at the ends and at 0.5
+    alone, and accepts its best values where curves active at them bound the envelopes over the
+    whole range (:func:`_bounding`): then no other candidate is better, and the values are
+    _optimal's to rounding (a meeting computed from the other curve first). Else the full search
+    answers, and its optimum gives the next hint (none where it finds nothing: the next search of
+    the kind, as a pass's tests above each controllable set, is a full one at once).
+
+    Ties: _optimal takes, among the candidates within FEASIBILITY_TOLERANCE of the best, the one
+    nearest 0.5; the warm search takes it among its own. It accepts a strict corner (curves of
+    nonzero slope, other candidates as good lie within about 1e-9 of it), or a stretch where the
+    row low <= y <= high itself is the bound (there its alpha is some alpha of the stretch, not
+    necessarily the one nearest 0.5: the passes read neither the split of a sddot the next
+    controllable set bounds nor those of sdot^2 on a face); any other flat optimum goes to the
+    full search.
+    """
+    hint = work[6][slot]
+    if hint[0] != _NOTHING:
+        result = _warm(a0, a1, b0, b1, lower, upper, float(alpha_low), float(alpha_high), hint, work)
+        if result[0]:
+            return result[1:]
+    found, y_min, y_max, alpha_min, alpha_max = _optimal(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, work)
+    hint[:] = -1 if found else _NOTHING
+    if found:
+        kept, low, high = _kept_rows(a0, a1, b0, b1, lower, upper, work[0])[1], float(alpha_low), float(alpha_high)
+        _hint(hint, 0, _bounding(a0, a1, b0, b1, lower, upper, kept, low, high, alpha_max, y_max, True))
+        _hint(hint, 4, _bounding(a0, a1, b0, b1, lower, upper, kept, low, high, alpha_min, y_min, False))
+    return found, y_min, y_max, alpha_min, alpha_max
+
+
+@njit(cache=True, error_model="numpy")
+def _hint(hint, start, bounded):
+    """hint[start:start + 4] = the rows and limits of :func:`_bounding`'s answer ``bounded``."""
+    hint[start], hint[start + 1], hint[start + 2], hint[start + 3] = bounded[2], bounded[3], bounded[4], bounded[5]
+
+
+#: A hint's rows after a search that found nothing: the next search of its kind is a full one.
+_NOTHING = -2
+
+
+@njit(cache=True, error_model="numpy")
+def _warm(a0, a1, b0, b1, lower, upper, low, high, hint, work):
+    """(accepted, found, y_min, y_max, alpha_min, alpha_max) of :func:`_hinted`'s warm search."""
+    nan = np.nan
+    holds, kept = _kept_rows(a0, a1, b0, b1, lower, upper, work[0])
+    if not holds:
+        return True, False, nan, nan, nan, nan
+    if kept.size == 0 or not low < high:
+        return False, False, nan, nan, nan, nan
+    alphas, count = work[2], 0
+    for alpha in (low, 0.5, high):
+        if low <= alpha <= high:
+            alphas[count] = alpha
+            count += 1
+    for side in range(2):
+        left, left_limit, right, right_limit = hint[4 * side], hint[4 * side + 1], hint[4 * side + 2], hint[4 * side + 3]
+        if left < 0 or right < 0:
+            continue
+        n0_i, n1_i, d0_i, d1_i = _limit_curve(a0[left], a1[left], b0[left], b1[left], lower[left], upper[left],
+                                              left_limit)
+        n0_j, n1_j, d0_j, d1_j = _limit_curve(a0[right], a1[right], b0[right], b1[right], lower[right],
+                                              upper[right], right_limit)
+        if not (np.isfinite(n0_i) and np.isfinite(n0_j)):
+            continue
+        A = n1_i * d1_j - n1_j * d1_i
+        B = n0_i * d1_j + n1_i * d0_j - n0_j * d1_i - n1_j * d0_i
+        C = n0_i * d0_j - n0_j * d0_i
+        for alpha in _roots(A, B, C):
+            if low <= alpha <= high:
+                alphas[count] = alpha
+                count += 1
+    f, g = _envelopes(a0, a1, b0, b1, lower, upper, kept, alphas[:count], work[3], work[4])
+    feasible = 0  # moved to the front, as _optimal's
+    for k in range(count):
+        if g[k] <= f[k] + FEASIBILITY_TOLERANCE * max(1.0, max(_finite_abs(f[k]), _finite_abs(g[k]))):
+            alphas[feasible], f[feasible], g[feasible] = alphas[k], f[k], g[k]
+            feasible += 1
+    if feasible == 0:
+        return False, False, nan, nan, nan, nan
+    top, bottom = 0, 0  # the peaks themselves (no tie rule)
+    for k in range(feasible):
+        top = k if f[k] > f[top] else top
+        bottom = k if g[k] < g[bottom] else bottom
+    if not (np.isfinite(f[top]) and np.isfinite(g[bottom])):
+        return False, False, nan, nan, nan, nan
+    upper_bound = _bounding(a0, a1, b0, b1, lower, upper, kept, low, high, alphas[top], f[top], True)
+    lower_bound = _bounding(a0, a1, b0, b1, lower, upper, kept, low, high, alphas[bottom], g[bottom], False)
+    if not (upper_bound[0] and upper_bound[1] <= f[top] + 1e-15 * abs(f[top])
+            and lower_bound[0] and lower_bound[1] <= -g[bottom] + 1e-15 * abs(g[bottom])):
+        return False, False, nan, nan, nan, nan
+    _hint(hint, 0, upper_bound)
+    _hint(hint, 4, lower_bound)
+    i_max, i_min = _best(alphas, f, 1.0, feasible), _best(alphas, g, -1.0, feasible)
+    return True, True, g[i_min], f[i_max], alphas[i_min], alphas[i_max]
+
+
+@njit(cache=True, error_model="numpy")
+def _limit_curve(a0_r, a1_r, b0_r, b1_r, lower_r, upper_r, limit):
+    """A row's curve y = (n0 + n1 alpha) / (d0 + d1 alpha) at its upper (limit 1) or lower
+    (limit -1) limit (:func:`_curves`'); n0 infinite: none. (The row's numbers, not the arrays:
+    a call with arrays counts their references, 30 ns, more than the rest of a row in
+    :func:`_bounding`.)"""
+    return (upper_r if limit > 0 else lower_r) - b0_r, -b1_r, a0_r, a1_r
+
+
+@njit(cache=True, error_model="numpy")
+def _bounding(a0, a1, b0, b1, lower, upper, kept, low, high, peak, value, largest):
+    """Whether curves active at ``peak`` (within 1e-12 of ``value``) bound the envelope over
+    [low, high]: (holds, sign * the larger of their values at peak, left row, its limit, right row,
+    its limit; rows -1 where none is needed or found).
+
+    For the largest y (f = min_r f_r, eq. 30): a curve of f without a pole on [low, peak] that does
+    not decrease there, so f <= it <= its value at peak there, and one without a pole on [peak,
+    high] that does not increase; for the least y (g = max_r g_r) the mirror. A constant curve
+    (zero slope) serves only if it is the last row, the bound on y itself (:func:`_hinted`'s ties).
+    """
+    sign, last = (1.0 if largest else -1.0), a0.size - 1
+    near = 1e-12 * max(1.0, abs(value))
+    left = right = -1
+    left_limit = right_limit = 0
+    bound = -np.inf
+    for r in kept:
+        rho = a0[r] + a1[r] * peak
+        if abs(rho) <= POLE_TOLERANCE:
+            continue
+        limit = (1 if rho > 0 else -1) * (1 if largest else -1)  # f_r: the upper limit where rho > 0
+        n0, n1, d0, d1 = _limit_curve(a0[r], a1[r], b0[r], b1[r], lower[r], upper[r], limit)
+        numerator = n0 + n1 * peak
+        if not abs(numerator - value * rho) <= near * abs(rho):  # (|its value - value| <= near; inf: no curve)
+            continue
+        at_peak = numerator / rho
+        slope = sign * (n1 * d0 - n0 * d1)  # the sign of sign * dy/dalpha, without a pole
+        usable = slope != 0.0 or r == last
+        if left < 0 and peak > low and usable and slope >= 0.0 and _pole_free(d0, d1, low, peak):
+            left, left_limit, bound = r, limit, max(bound, sign * at_peak)
+        if right < 0 and peak < high and usable and slope <= 0.0 and _pole_free(d0, d1, peak, high):
+            right, right_limit, bound = r, limit, max(bound, sign * at_peak)
+    holds = (peak <= low or left >= 0) and (peak >= high or right >= 0)
+    return holds, bound, left, left_limit, right, right_limit
+
+
+@njit(cache=True, error_model="numpy")
+def _pole_free(d0, d1, low, high):
+    """Whether rho = d0 + d1 alpha keeps one sign, beyond POLE_TOLERANCE, on [low, high]."""
+    at_low, at_high = d0 + d1 * low, d0 + d1 * high
+    return (at_low > POLE_TOLERANCE and at_high > POLE_TOLERANCE) or (at_low < -POLE_TOLERANCE and at_high < -POLE_TOLERANCE)
 
 
 @njit(cache=True, error_model="numpy")
@@ -306,11 +471,19 @@ def extremes_at_speed(rows, x, low, high, alpha_low, alpha_high, work):
             upper) stacked, shape (8, n).
         work: :func:`workspace` (n + 1), which any search over such rows may use after.
     """
+    y = _speed_rows(rows, x, low, high, work)
+    return _optimal(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high, work)
+
+
+@njit(cache=True, error_model="numpy")
+def _speed_rows(rows, x, low, high, work):
+    """The rows (6, n + 1) in ``work`` of a stage's rows (8, n) at sdot^2 = x (old.at_speed),
+    with low <= sddot <= high (old.bounded)."""
     a0, a1, p0, p1, q0, q1, lower, upper = _fields(rows)
     y = _y_rows(lower, upper, low, high, work[5])
     for r in range(a0.size):
         y[0, r], y[1, r], y[2, r], y[3, r] = a0[r], a1[r], p0[r] * x + q0[r], p1[r] * x + q1[r]
-    return _optimal(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high, work)
+    return y
 
 
 @njit(cache=True, error_model="numpy")
@@ -318,13 +491,36 @@ def extremes_on_line(rows, delta, k, low, high, alpha_low, alpha_high, work):
     """:func:`optimal_load_distribution` of a stage's rows (8, n) in sdot^2 on the line
     x + 2 delta u = k (old.on_line; delta > 0), with low <= sdot^2 <= high (``work`` as in
     :func:`extremes_at_speed`)."""
+    y = _line_rows(rows, delta, k, low, high, work)
+    return _optimal(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high, work)
+
+
+@njit(cache=True, error_model="numpy")
+def _line_rows(rows, delta, k, low, high, work):
+    """The rows (6, n + 1) in ``work`` of a stage's rows (8, n) in sdot^2 on the line
+    x + 2 delta u = k (old.on_line), with low <= sdot^2 <= high (old.bounded)."""
     a0, a1, p0, p1, q0, q1, lower, upper = _fields(rows)
     h = 0.5 / delta
     y = _y_rows(lower, upper, low, high, work[5])
     for r in range(a0.size):
         y[0, r], y[1, r] = p0[r] - h * a0[r], p1[r] - h * a1[r]
         y[2, r], y[3, r] = q0[r] + h * k * a0[r], q1[r] + h * k * a1[r]
-    return _optimal(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high, work)
+    return y
+
+
+@njit(cache=True, error_model="numpy")
+def hinted_at_speed(rows, x, low, high, alpha_low, alpha_high, work, slot):
+    """:func:`extremes_at_speed` warm-started from the last search of ``work``'s hint ``slot``
+    (:func:`_hinted`: the same values to rounding)."""
+    y = _speed_rows(rows, x, low, high, work)
+    return _hinted(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high, work, slot)
+
+
+@njit(cache=True, error_model="numpy")
+def hinted_on_line(rows, delta, k, low, high, alpha_low, alpha_high, work, slot):
+    """:func:`extremes_on_line` warm-started as :func:`hinted_at_speed`."""
+    y = _line_rows(rows, delta, k, low, high, work)
+    return _hinted(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high, work, slot)
 
 
 @njit(cache=True, error_model="numpy")

@@ -213,3 +213,71 @@ def test_stage_questions_agree(case):
             for u in (low, 0.5 * (low + high), high):
                 assert_same(old.alpha_interval(old.at_speed(rows, x), u, alpha_range),
                             old_kernels.alphas_at_speed(arrays, x, u, *alpha_range))
+
+
+def _warm_accepted(arrays, x, bounds, alpha_range, work, slot):
+    """Whether the warm search of hinted_at_speed would answer (a copy of its hint asked)."""
+    rows = old.bounded(old.at_speed(old.StageRows(*arrays), x), *bounds)
+    hint = work[6][slot].copy()
+    if hint[0] == old_kernels._NOTHING:
+        return False
+    return old_kernels._warm(*(np.ascontiguousarray(part) for part in rows), *alpha_range, hint,
+                             old_kernels.workspace(len(rows.a0)))[0]
+
+
+def assert_close(exact, warm, bounds):
+    """A warm-started search's answer equals the full search's: found, the extremes to 1e-12,
+    their alphas to 1e-9, except the alpha of an extreme at the bound on y itself (a flat stretch,
+    whose alpha the passes do not read)."""
+    assert warm[0] == exact[0]
+    if exact[0]:
+        for side, (value, alpha) in enumerate(zip(exact[1:3], exact[3:5])):
+            assert warm[1 + side] == value or abs(warm[1 + side] - value) <= 1e-12 * max(1.0, abs(value)), (exact, warm)
+            if not abs(value - bounds[side]) <= 1e-9 * max(1.0, abs(bounds[side])):  # (a tie with the bound)
+                assert abs(warm[3 + side] - alpha) <= 1e-9, (exact, warm)
+
+
+@pytest.mark.parametrize("case, share", [("5.1", 0.9), ("5.3", 0.9), ("5.1 limits", 0.4)])
+def test_warm_started_searches_equal_the_full_search(case, share):
+    """hinted_at_speed along a path, as a pass asks (each stage's rows in turn, a speed below its
+    top, with and without a bound on sddot), answers as extremes_at_speed, and most of its
+    searches (``share``) need no full search (with joint limits fewer: the acceleration limits'
+    rows are free of alpha, and an optimum flat along one takes the full search)."""
+    limits = dict(velocity_limits=((2.0,) * 3,) * 2, acceleration_limits=((30.0,) * 3,) * 2) if "limits" in case else {}
+    problem = CmmsProblem(paper_scenario(case.split()[0], **limits))
+    line, alpha_range = problem.share_line("old")
+    grid = np.linspace(0.0, 1.0, 61)
+    coefficients = problem.dynamics.evaluate_many(grid)
+    rows = problem.split_rows(coefficients, line)
+    staged = old.stacked(old.StageRows(*(part[:-1] for part in rows)),
+                         old.sheared(old.StageRows(*(part[1:] for part in rows)), np.diff(grid)[:, None]))
+    work = old_kernels.workspace(staged.a0.shape[1] + 1)
+    accepted = asked = 0
+    for i in range(grid.size - 1):
+        arrays = np.ascontiguousarray(np.array([part[i] for part in staged]))
+        exact_work = old_kernels.workspace(arrays.shape[1] + 1)
+        x = old_kernels.extremes_on_line(arrays, grid[1], 0.0, 0.0, np.inf, *alpha_range, exact_work)[2]
+        for slot, (fraction, bounds) in enumerate(((0.6, (-np.inf, np.inf)), (0.9, (-5.0, 2.0)))):
+            speed = 0.0 if not np.isfinite(x) else fraction * x
+            accepted += _warm_accepted(arrays, speed, bounds, alpha_range, work, slot)
+            asked += 1
+            assert_close(old_kernels.extremes_at_speed(arrays, speed, *bounds, *alpha_range, exact_work),
+                         old_kernels.hinted_at_speed(arrays, speed, *bounds, *alpha_range, work, slot), bounds)
+    assert accepted >= share * asked, (accepted, asked)
+
+
+def test_warm_started_searches_of_random_rows_equal_the_full_search():
+    """Rows that drift at random (hints that fit, then do not) and rows drawn anew each time
+    (poles, infinite limits, constant rows, infeasible sets): always the full search's answer."""
+    rng = np.random.default_rng(7)
+    work = old_kernels.workspace(8)
+    for trial in range(600):
+        rows = random_rows(rng, 7) if trial % 3 == 0 else old.LoadSplitRows(*(
+            part + (0.02 * rng.normal(size=7) * np.where(np.isfinite(part), np.abs(part) + 1.0, 0.0)
+                    if name not in ("lower", "upper") else 0.0) for name, part in zip(old.LoadSplitRows._fields, rows)))
+        arrays = old.StageRows(rows.a0, rows.a1, np.zeros(7), np.zeros(7), rows.b0, rows.b1, rows.lower, rows.upper)
+        arrays = np.ascontiguousarray(np.array(arrays))
+        bounds = (-np.inf, np.inf) if trial % 2 else (-3.0, 4.0)
+        alpha_range = RANGES[trial % 3]
+        assert_close(old_kernels.extremes_at_speed(arrays, 1.0, *bounds, *alpha_range, old_kernels.workspace(8)),
+                     old_kernels.hinted_at_speed(arrays, 1.0, *bounds, *alpha_range, work, 0), bounds)

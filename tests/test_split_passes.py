@@ -1,5 +1,6 @@
 """The compiled passes and switching curves over split stages (cmms_drake.split_passes,
-cmms_drake.switching_kernels) against the same steps over each SplitStage, bit for bit."""
+cmms_drake.switching_kernels) against the same steps over each SplitStage: the compiled searches
+start from the last search's curves (old_kernels.hinted_at_speed), so they agree to rounding."""
 
 import numpy as np
 import pytest
@@ -24,6 +25,15 @@ def problem(request):
     return CmmsProblem(paper_scenario(overrides.pop("case", "5.1"), **overrides))
 
 
+def assert_close(fast, slow, what):
+    """The compiled passes' values equal the stage by stage ones to rounding (1e-12 of max(1, |v|))."""
+    fast, slow = np.asarray(fast, dtype=float), np.asarray(slow, dtype=float)
+    np.testing.assert_array_equal(np.isnan(fast), np.isnan(slow), err_msg=what)
+    both = ~np.isnan(fast)
+    np.testing.assert_allclose(fast[both], slow[both], rtol=0.0,
+                               atol=1e-12 * max(1.0, np.abs(slow[both]).max(initial=0.0)), err_msg=what)
+
+
 def _outcome(stages, grid, x_start, x_end):
     try:
         return reachability(stages, grid, x_start, x_end)
@@ -43,9 +53,8 @@ def test_compiled_passes_equal_the_passes_over_each_stage(problem, method, alpha
         if isinstance(slow, str):
             assert fast == slow
             continue
-        for field in ("x", "u", "controllable"):
-            np.testing.assert_array_equal(getattr(fast, field), getattr(slow, field))
-        np.testing.assert_array_equal(fast.alpha, slow.alpha)
+        for field in ("x", "u", "controllable", "alpha"):
+            assert_close(getattr(fast, field), getattr(slow, field), field)
         planned += 1
     assert planned >= 2
 
@@ -55,19 +64,26 @@ def _switched(stages, grid, x_start, x_end):
         profile, switches, steps = switching_integration(stages, grid, x_start, x_end)
     except CmmsError as error:
         return str(error)
-    return profile.x.tobytes(), profile.u.tobytes(), profile.alpha.tobytes(), switches.tobytes(), steps
+    return profile.x, profile.u, profile.alpha, switches, steps
 
 
 @pytest.mark.parametrize("method, alpha", [("old", None), ("fixed", 0.3)])
 @pytest.mark.parametrize("N", [20, 61, 200])
 def test_compiled_switching_curves_equal_the_steps_over_each_stage(problem, method, alpha, N):
     """The switching integrator's curves and splits in SplitStages' compiled code against its
-    Python steps over the same stages one at a time: the same steps, splits and failures."""
+    Python steps over the same stages one at a time: the same steps and failures, the profiles,
+    splits and switching points to rounding."""
     grid = np.linspace(0.0, 1.0, N)
     stages = build_stages(problem, method, grid, "collocation", alpha)
     outcomes = [[_switched(staged, grid, x_start, x_end) for staged in (stages, list(stages))]
                 for x_start, x_end in ((0.0, 0.0), (0.5, 0.0), (0.2, 0.3), (0.0, 50.0))]
-    assert all(fast == slow for fast, slow in outcomes)
+    for fast, slow in outcomes:
+        if isinstance(slow, str):
+            assert fast == slow
+            continue
+        assert fast[-1] == slow[-1]
+        for what, one, other in zip(("x", "u", "alpha", "switching points"), fast, slow):
+            assert_close(one, other, what)
     assert sum(not isinstance(fast, str) for fast, _ in outcomes) >= 2
 
 
