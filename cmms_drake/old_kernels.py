@@ -18,11 +18,10 @@ The planners' stages (:class:`~cmms_drake.stages.SplitStage`) ask their question
 :func:`extremes_at_speed`, :func:`extremes_on_line` and :func:`alphas_at_speed`, which take a
 stage's :class:`~cmms_drake.old.StageRows` and apply :func:`~cmms_drake.old.at_speed`,
 :func:`~cmms_drake.old.on_line` and :func:`~cmms_drake.old.bounded` in compiled code. The
-compiled passes (:mod:`cmms_drake.split_passes`) ask :func:`hinted_at_speed` and
-:func:`hinted_on_line` instead: the same searches, started from the curves that bounded the last
-search of their kind, which answer most of them from a few candidates after a check that they
-bound the envelopes everywhere (:func:`_hinted`); their values equal the full search's to
-rounding, not bit for bit.
+compiled passes (:mod:`cmms_drake.split_passes`) ask :func:`hinted` instead: the same searches,
+started from the curves that bounded the last search of their kind, which answer most of them
+from a few candidates after a check that they bound the envelopes everywhere; their values equal
+the full search's to rounding, not bit for bit.
 
 Coefficients should be finite float64; limits may be infinite. The kernels are compiled with
 numba (``cache=True``: the first call after an install compiles, in seconds, once for each kind of
@@ -204,8 +203,7 @@ def optimal_load_distribution(a0, a1, b0, b1, lower, upper, alpha_low, alpha_hig
 def workspace(rows):
     """Work arrays for the searches over up to ``rows`` rows: the kept rows' indices, the
     curves, the candidates and their envelopes f and g, the rows of :func:`_y_rows`, and the warm
-    starts of :func:`hinted_at_speed` and :func:`hinted_on_line` (:data:`HINTS` rows of
-    :func:`_hinted`'s hint, none yet). A caller that searches many times hands one to each search
+    starts of :func:`hinted` (:data:`HINTS` rows of its hint, none yet). A caller that searches many times hands one to each search
     (as the planners' passes do): allocating them costs a seventh of a search."""
     candidates = 4 * rows * max(rows - 1, 0) + 7
     return (np.empty(rows, dtype=np.int64), np.empty((4, 2 * rows)), np.empty(candidates), np.empty(candidates),
@@ -213,7 +211,7 @@ def workspace(rows):
 
 
 #: The warm starts a workspace keeps: one for each kind of question a pass asks in turn.
-HINTS = 5
+HINTS = 4
 
 
 @njit(cache=True, error_model="numpy")
@@ -241,8 +239,10 @@ def _optimal(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, work):
 
 
 @njit(cache=True, error_model="numpy")
-def _hinted(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, work, slot):
-    """:func:`_optimal`, warm-started from the hint ``work[6][slot]``, which it updates.
+def hinted(rows, delta, value, on_line, low, high, alpha_low, alpha_high, work, slot):
+    """:func:`extremes_at_speed` of a stage's rows (8, n) at sdot^2 = ``value`` (``on_line``
+    False), or :func:`extremes_on_line` on the line x + 2 delta u = ``value`` (True), with low <=
+    y <= high, warm-started from the hint ``work[6][slot]``, which it updates.
 
     The last search of this kind (a pass's previous stage) left there the limit curves of eq.
     (31) that bound its optimum (row and limit of each): for the largest y a curve active at it
@@ -263,18 +263,29 @@ def _hinted(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, work, slot):
     controllable set bounds nor those of sdot^2 on a face); any other flat optimum goes to the
     full search.
     """
+    y = _line_rows(rows, delta, value, low, high, work) if on_line else _speed_rows(rows, value, low, high, work)
+    a0, a1, b0, b1, lower, upper = y[0], y[1], y[2], y[3], y[4], y[5]
     hint = work[6][slot]
     if hint[0] != _NOTHING:
         result = _warm(a0, a1, b0, b1, lower, upper, float(alpha_low), float(alpha_high), hint, work)
         if result[0]:
             return result[1:]
-    found, y_min, y_max, alpha_min, alpha_max = _optimal(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, work)
+    result = _optimal(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, work)
+    _rehint(a0, a1, b0, b1, lower, upper, float(alpha_low), float(alpha_high), result, hint, work)
+    return result
+
+
+@njit(cache=True, error_model="numpy")
+def _rehint(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, result, hint, work):
+    """The hint after a full search's ``result`` (found, y_min, y_max, alpha_min, alpha_max): the
+    curves that bound its optimum (:func:`_bounding`; -1 where none), :data:`_NOTHING` if it
+    found nothing."""
+    found, y_min, y_max, alpha_min, alpha_max = result
     hint[:] = -1 if found else _NOTHING
     if found:
-        kept, low, high = _kept_rows(a0, a1, b0, b1, lower, upper, work[0])[1], float(alpha_low), float(alpha_high)
-        _hint(hint, 0, _bounding(a0, a1, b0, b1, lower, upper, kept, low, high, alpha_max, y_max, True))
-        _hint(hint, 4, _bounding(a0, a1, b0, b1, lower, upper, kept, low, high, alpha_min, y_min, False))
-    return found, y_min, y_max, alpha_min, alpha_max
+        kept = _kept_rows(a0, a1, b0, b1, lower, upper, work[0])[1]
+        _hint(hint, 0, _bounding(a0, a1, b0, b1, lower, upper, kept, alpha_low, alpha_high, alpha_max, y_max, True))
+        _hint(hint, 4, _bounding(a0, a1, b0, b1, lower, upper, kept, alpha_low, alpha_high, alpha_min, y_min, False))
 
 
 @njit(cache=True, error_model="numpy")
@@ -289,7 +300,7 @@ _NOTHING = -2
 
 @njit(cache=True, error_model="numpy")
 def _warm(a0, a1, b0, b1, lower, upper, low, high, hint, work):
-    """(accepted, found, y_min, y_max, alpha_min, alpha_max) of :func:`_hinted`'s warm search."""
+    """(accepted, found, y_min, y_max, alpha_min, alpha_max) of :func:`hinted`'s warm search."""
     nan = np.nan
     holds, kept = _kept_rows(a0, a1, b0, b1, lower, upper, work[0])
     if not holds:
@@ -361,7 +372,7 @@ def _bounding(a0, a1, b0, b1, lower, upper, kept, low, high, peak, value, larges
     For the largest y (f = min_r f_r, eq. 30): a curve of f without a pole on [low, peak] that does
     not decrease there, so f <= it <= its value at peak there, and one without a pole on [peak,
     high] that does not increase; for the least y (g = max_r g_r) the mirror. A constant curve
-    (zero slope) serves only if it is the last row, the bound on y itself (:func:`_hinted`'s ties).
+    (zero slope) serves only if it is the last row, the bound on y itself (:func:`hinted`'s ties).
     """
     sign, last = (1.0 if largest else -1.0), a0.size - 1
     near = 1e-12 * max(1.0, abs(value))
@@ -506,21 +517,6 @@ def _line_rows(rows, delta, k, low, high, work):
         y[0, r], y[1, r] = p0[r] - h * a0[r], p1[r] - h * a1[r]
         y[2, r], y[3, r] = q0[r] + h * k * a0[r], q1[r] + h * k * a1[r]
     return y
-
-
-@njit(cache=True, error_model="numpy")
-def hinted_at_speed(rows, x, low, high, alpha_low, alpha_high, work, slot):
-    """:func:`extremes_at_speed` warm-started from the last search of ``work``'s hint ``slot``
-    (:func:`_hinted`: the same values to rounding)."""
-    y = _speed_rows(rows, x, low, high, work)
-    return _hinted(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high, work, slot)
-
-
-@njit(cache=True, error_model="numpy")
-def hinted_on_line(rows, delta, k, low, high, alpha_low, alpha_high, work, slot):
-    """:func:`extremes_on_line` warm-started as :func:`hinted_at_speed`."""
-    y = _line_rows(rows, delta, k, low, high, work)
-    return _hinted(y[0], y[1], y[2], y[3], y[4], y[5], alpha_low, alpha_high, work, slot)
 
 
 @njit(cache=True, error_model="numpy")

@@ -5,7 +5,7 @@ Each function here is the compiled twin of one question of
 :class:`~cmms_drake.stages.SplitStage` (its ``u_bounds``, ``x_range``, ``max_x``, ``split_at``),
 written in the same order of floating-point operations over the same kernels
 (:mod:`cmms_drake.old_kernels`), except that each search starts from the curves that bounded the
-pass's last search of its kind (:func:`~cmms_drake.old_kernels.hinted_at_speed`; most need no
+pass's last search of its kind (:func:`~cmms_drake.old_kernels.hinted`; most need no
 full search then). So :func:`backward_pass` and :func:`forward_pass` give what
 :func:`cmms_drake.reachability.reachability` gives over the stages one at a time to rounding,
 without a Python call per question (about 430 of them a plan), and :func:`switching_meet` (made
@@ -24,26 +24,30 @@ from numba import njit
 from cmms_drake import old_kernels, switching_kernels
 
 
-#: The warm starts (:func:`~cmms_drake.old_kernels.hinted_at_speed`) of a pass's kinds of
+#: The warm starts (:func:`~cmms_drake.old_kernels.hinted`) of a pass's kinds of
 #: question, each its own: sdot^2 on a stage's lower and upper face, sddot toward the next
-#: controllable set, sddot alone (the splits, the switching curves), and the feasibility tests.
-_LOWER_FACE, _UPPER_FACE, _TOWARD, _ALONE, _TEST = 0, 1, 2, 3, 4
+#: controllable set, and sddot alone (the splits, the switching curves). The feasibility tests
+#: take the full search: most find nothing, where a warm start cannot answer, and the functions
+#: above them would each compile the warm search once more (seconds of a first plan).
+_LOWER_FACE, _UPPER_FACE, _TOWARD, _ALONE = 0, 1, 2, 3
 
 
 @njit(cache=True, error_model="numpy")
-def _u_bounds(rows, delta, x, low_next, high_next, alpha_low, alpha_high, work, slot):
-    """SplitStage.u_bounds at sdot^2 = x reaching [low_next, high_next] (-inf, inf: any):
-    (found, u_min, u_max, alpha_min, alpha_max), warm-started from hint ``slot``."""
-    low, high = -np.inf, np.inf
-    if delta != 0.0:
-        low, high = (low_next - x) / (2.0 * delta), (high_next - x) / (2.0 * delta)
-    return old_kernels.hinted_at_speed(rows, x, low, high, alpha_low, alpha_high, work, slot)
+def _u_interval(delta, x, low_next, high_next):
+    """The sddot that take sdot^2 = x into [low_next, high_next] over a stage of length delta
+    (any at the last gridpoint, delta = 0)."""
+    if delta == 0.0:
+        return -np.inf, np.inf
+    return (low_next - x) / (2.0 * delta), (high_next - x) / (2.0 * delta)
 
 
 @njit(cache=True, error_model="numpy")
 def _feasible(rows, delta, x, low_next, high_next, alpha_low, alpha_high, work):
-    """SplitStage.feasible."""
-    return x >= 0.0 and _u_bounds(rows, delta, x, low_next, high_next, alpha_low, alpha_high, work, _TEST)[0]
+    """SplitStage.feasible (by the full search)."""
+    if not x >= 0.0:
+        return False
+    low, high = _u_interval(delta, x, low_next, high_next)
+    return old_kernels.extremes_at_speed(rows, x, low, high, alpha_low, alpha_high, work)[0]
 
 
 @njit(cache=True, error_model="numpy")
@@ -112,8 +116,8 @@ def _x_range(rows, delta, low_next, high_next, alpha_low, alpha_high, work, x_ma
     for j in range(2):
         if j == 1 and faces[1] == faces[0]:
             break
-        result = old_kernels.hinted_on_line(rows, delta, faces[j], 0.0, np.inf, alpha_low, alpha_high, work,
-                                            _LOWER_FACE + j)
+        result = old_kernels.hinted(rows, delta, faces[j], True, 0.0, np.inf, alpha_low, alpha_high, work,
+                                    _LOWER_FACE + j)
         if result[0]:
             found_face = True
             low, high = min(low, result[1]), max(high, result[2])
@@ -138,8 +142,8 @@ def _x_range(rows, delta, low_next, high_next, alpha_low, alpha_high, work, x_ma
 def _split_at(rows, delta, x, u, alpha_low, alpha_high, work):
     """SplitStage.split_at: the admissible alpha for sddot u at sdot^2 x nearest the one OLD
     picks at its bound on u's side (NaN where none is admissible at x)."""
-    found, u_min, u_max, alpha_min, alpha_max = _u_bounds(rows, delta, x, -np.inf, np.inf, alpha_low, alpha_high, work,
-                                                          _ALONE)
+    found, u_min, u_max, alpha_min, alpha_max = old_kernels.hinted(rows, delta, x, False, -np.inf, np.inf, alpha_low,
+                                                                   alpha_high, work, _ALONE)
     if not found:
         return np.nan
     side = alpha_max if u >= 0.5 * (u_min + u_max) else alpha_min
@@ -153,7 +157,7 @@ def backward_pass(rows, deltas, x_end, alpha_low, alpha_high, x_max, bisections,
     the stage where they end (-1: none; N: x_end is not admissible at the last gridpoint)."""
     N, work = rows.shape[0] - 1, old_kernels.workspace(rows.shape[2] + 1)
     K = np.full((N + 1, 2), x_end)
-    if not _u_bounds(rows[N], deltas[N], x_end, -np.inf, np.inf, alpha_low, alpha_high, work, _TOWARD)[0]:
+    if not old_kernels.extremes_at_speed(rows[N], x_end, -np.inf, np.inf, alpha_low, alpha_high, work)[0]:
         return K, N
     for i in range(N - 1, -1, -1):
         found, low, high = _x_range(rows[i], deltas[i], K[i + 1, 0], K[i + 1, 1], alpha_low, alpha_high, work, x_max,
@@ -173,8 +177,9 @@ def forward_pass(rows, deltas, K, x_start, alpha_low, alpha_high):
     x[0] = min(max(x_start, K[0, 0]), K[0, 1])
     for i in range(N):
         delta = deltas[i]
-        found, _, u_max, _, alpha_max = _u_bounds(rows[i], delta, x[i], K[i + 1, 0], K[i + 1, 1],
-                                                  alpha_low, alpha_high, work, _TOWARD)
+        low, high = _u_interval(delta, x[i], K[i + 1, 0], K[i + 1, 1])
+        found, _, u_max, _, alpha_max = old_kernels.hinted(rows[i], delta, x[i], False, low, high, alpha_low, alpha_high,
+                                                           work, _TOWARD)
         if not found:
             return x, u, alpha, i
         x[i + 1] = min(max(x[i] + 2.0 * delta * u_max, K[i + 1, 0]), K[i + 1, 1])
@@ -192,7 +197,8 @@ def switching_interval(stages, i, x):
     tops, x_max, bisections, ladder, work): SplitStage.u_bounds(x)'s least and largest sddot at
     gridpoint i and sdot^2 x >= 0, NaN and NaN if none."""
     rows, deltas, alpha_low, alpha_high, work = stages[0], stages[1], stages[2], stages[3], stages[8]
-    found, u_min, u_max, _, _ = _u_bounds(rows[i], deltas[i], x, -np.inf, np.inf, alpha_low, alpha_high, work, _ALONE)
+    found, u_min, u_max, _, _ = old_kernels.hinted(rows[i], deltas[i], x, False, -np.inf, np.inf, alpha_low, alpha_high,
+                                                   work, _ALONE)
     return (u_min, u_max) if found else (np.nan, np.nan)
 
 

@@ -216,7 +216,7 @@ def test_stage_questions_agree(case):
 
 
 def _warm_accepted(arrays, x, bounds, alpha_range, work, slot):
-    """Whether the warm search of hinted_at_speed would answer (a copy of its hint asked)."""
+    """Whether the warm search of hinted would answer at sdot^2 = x (a copy of its hint asked)."""
     rows = old.bounded(old.at_speed(old.StageRows(*arrays), x), *bounds)
     hint = work[6][slot].copy()
     if hint[0] == old_kernels._NOTHING:
@@ -239,7 +239,7 @@ def assert_close(exact, warm, bounds):
 
 @pytest.mark.parametrize("case, share", [("5.1", 0.9), ("5.3", 0.9), ("5.1 limits", 0.4)])
 def test_warm_started_searches_equal_the_full_search(case, share):
-    """hinted_at_speed along a path, as a pass asks (each stage's rows in turn, a speed below its
+    """hinted along a path, as a pass asks (each stage's rows in turn, a speed below its
     top, with and without a bound on sddot), answers as extremes_at_speed, and most of its
     searches (``share``) need no full search (with joint limits fewer: the acceleration limits'
     rows are free of alpha, and an optimum flat along one takes the full search)."""
@@ -262,7 +262,7 @@ def test_warm_started_searches_equal_the_full_search(case, share):
             accepted += _warm_accepted(arrays, speed, bounds, alpha_range, work, slot)
             asked += 1
             assert_close(old_kernels.extremes_at_speed(arrays, speed, *bounds, *alpha_range, exact_work),
-                         old_kernels.hinted_at_speed(arrays, speed, *bounds, *alpha_range, work, slot), bounds)
+                         old_kernels.hinted(arrays, 0.0, speed, False, *bounds, *alpha_range, work, slot), bounds)
     assert accepted >= share * asked, (accepted, asked)
 
 
@@ -280,4 +280,4 @@ def test_warm_started_searches_of_random_rows_equal_the_full_search():
         bounds = (-np.inf, np.inf) if trial % 2 else (-3.0, 4.0)
         alpha_range = RANGES[trial % 3]
         assert_close(old_kernels.extremes_at_speed(arrays, 1.0, *bounds, *alpha_range, old_kernels.workspace(8)),
-                     old_kernels.hinted_at_speed(arrays, 1.0, *bounds, *alpha_range, work, 0), bounds)
+                     old_kernels.hinted(arrays, 0.0, 1.0, False, *bounds, *alpha_range, work, 0), bounds)

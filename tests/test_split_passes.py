@@ -1,6 +1,6 @@
 """The compiled passes and switching curves over split stages (cmms_drake.split_passes,
 cmms_drake.switching_kernels) against the same steps over each SplitStage: the compiled searches
-start from the last search's curves (old_kernels.hinted_at_speed), so they agree to rounding."""
+start from the last search's curves (old_kernels.hinted), so they agree to rounding."""
 
 import numpy as np
 import pytest
