@@ -203,8 +203,9 @@ def optimal_load_distribution(a0, a1, b0, b1, lower, upper, alpha_low, alpha_hig
 def workspace(rows):
     """Work arrays for the searches over up to ``rows`` rows: the kept rows' indices, the
     curves, the candidates and their envelopes f and g, the rows of :func:`_y_rows`, and the warm
-    starts of :func:`hinted` (:data:`HINTS` rows of its hint, none yet). A caller that searches many times hands one to each search
-    (as the planners' passes do): allocating them costs a seventh of a search."""
+    starts of :func:`hinted` (:data:`HINTS` rows of its hint, none yet). A caller that searches
+    many times hands one to each search (as the planners' passes do): allocating them costs a
+    seventh of a search."""
     candidates = 4 * rows * max(rows - 1, 0) + 7
     return (np.empty(rows, dtype=np.int64), np.empty((4, 2 * rows)), np.empty(candidates), np.empty(candidates),
             np.empty(candidates), np.empty((6, rows)), np.full((HINTS, 8), -1, dtype=np.int64))
@@ -313,7 +314,8 @@ def _warm(a0, a1, b0, b1, lower, upper, low, high, hint, work):
             alphas[count] = alpha
             count += 1
     for side in range(2):
-        left, left_limit, right, right_limit = hint[4 * side], hint[4 * side + 1], hint[4 * side + 2], hint[4 * side + 3]
+        first = 4 * side
+        left, left_limit, right, right_limit = hint[first], hint[first + 1], hint[first + 2], hint[first + 3]
         if left < 0 or right < 0:
             continue
         n0_i, n1_i, d0_i, d1_i = _limit_curve(a0[left], a1[left], b0[left], b1[left], lower[left], upper[left],
@@ -403,7 +405,8 @@ def _bounding(a0, a1, b0, b1, lower, upper, kept, low, high, peak, value, larges
 def _pole_free(d0, d1, low, high):
     """Whether rho = d0 + d1 alpha keeps one sign, beyond POLE_TOLERANCE, on [low, high]."""
     at_low, at_high = d0 + d1 * low, d0 + d1 * high
-    return (at_low > POLE_TOLERANCE and at_high > POLE_TOLERANCE) or (at_low < -POLE_TOLERANCE and at_high < -POLE_TOLERANCE)
+    return ((at_low > POLE_TOLERANCE and at_high > POLE_TOLERANCE)
+            or (at_low < -POLE_TOLERANCE and at_high < -POLE_TOLERANCE))
 
 
 @njit(cache=True, error_model="numpy")

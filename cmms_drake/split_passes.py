@@ -178,8 +178,8 @@ def forward_pass(rows, deltas, K, x_start, alpha_low, alpha_high):
     for i in range(N):
         delta = deltas[i]
         low, high = _u_interval(delta, x[i], K[i + 1, 0], K[i + 1, 1])
-        found, _, u_max, _, alpha_max = old_kernels.hinted(rows[i], delta, x[i], False, low, high, alpha_low, alpha_high,
-                                                           work, _TOWARD)
+        found, _, u_max, _, alpha_max = old_kernels.hinted(rows[i], delta, x[i], False, low, high, alpha_low,
+                                                           alpha_high, work, _TOWARD)
         if not found:
             return x, u, alpha, i
         x[i + 1] = min(max(x[i] + 2.0 * delta * u_max, K[i + 1, 0]), K[i + 1, 1])
