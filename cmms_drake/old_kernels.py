@@ -102,6 +102,16 @@ def _roots(A, B, C):
 
 
 @njit(cache=True, error_model="numpy")
+def _meetings(n0_i, n1_i, d0_i, d1_i, n0_j, n1_j, d0_j, d1_j):
+    """The two alphas (NaN where none) where curves i and j, y = (n0 + n1 a) / (d0 + d1 a), meet:
+    the roots of (n0_i + n1_i a)(d0_j + d1_j a) = (n0_j + n1_j a)(d0_i + d1_i a)."""
+    A = n1_i * d1_j - n1_j * d1_i
+    B = n0_i * d1_j + n1_i * d0_j - n0_j * d1_i - n1_j * d0_i
+    C = n0_i * d0_j - n0_j * d0_i
+    return _roots(A, B, C)
+
+
+@njit(cache=True, error_model="numpy")
 def _candidates(a0, a1, b0, b1, lower, upper, kept, low, high, curves, alphas):
     """The candidate alphas (old.candidate_alphas), in no order and repeats kept (which
     :func:`_best` allows for; a sort costs a fifth of the search): the first (<= 4 m^2) of
@@ -123,10 +133,7 @@ def _candidates(a0, a1, b0, b1, lower, upper, kept, low, high, curves, alphas):
         for j in range(i + 1, 2 * m):
             if j == i + m or not np.isfinite(n0[j]):  # j = i + m: the same row's other curve
                 continue
-            A = n1[i] * d1[j] - n1[j] * d1[i]
-            B = n0[i] * d1[j] + n1[i] * d0[j] - n0[j] * d1[i] - n1[j] * d0[i]
-            C = n0[i] * d0[j] - n0[j] * d0[i]
-            for alpha in _roots(A, B, C):
+            for alpha in _meetings(n0[i], n1[i], d0[i], d1[i], n0[j], n1[j], d0[j], d1[j]):
                 if low <= alpha <= high:  # NaN is not
                     alphas[count] = alpha
                     count += 1
@@ -159,6 +166,20 @@ def _envelopes(a0, a1, b0, b1, lower, upper, kept, alphas, f, g):
                 f_r, g_r = (np.inf, -np.inf) if inside else (-np.inf, np.inf)
             f[k], g[k] = _minimum(f[k], f_r), _maximum(g[k], g_r)
     return f, g
+
+
+@njit(cache=True, error_model="numpy")
+def _feasible_first(alphas, f, g, count):
+    """Moves the first ``count`` candidates whose envelopes admit some y (g <= f to
+    FEASIBILITY_TOLERANCE, relative to their finite magnitudes) to the front of ``alphas``,
+    ``f`` and ``g``, in order; returns how many."""
+    feasible = 0
+    for k in range(count):
+        scale = max(1.0, max(_finite_abs(f[k]), _finite_abs(g[k])))
+        if g[k] <= f[k] + FEASIBILITY_TOLERANCE * scale:
+            alphas[feasible], f[feasible], g[feasible] = alphas[k], f[k], g[k]
+            feasible += 1
+    return feasible
 
 
 @njit(cache=True, error_model="numpy")
@@ -226,12 +247,7 @@ def _optimal(a0, a1, b0, b1, lower, upper, alpha_low, alpha_high, work):
         raise ValueError("zero-size array to reduction operation minimum which has no identity")
     alphas = _candidates(a0, a1, b0, b1, lower, upper, kept, float(alpha_low), float(alpha_high), curves, alpha_buffer)
     f, g = _envelopes(a0, a1, b0, b1, lower, upper, kept, alphas, f_buffer, g_buffer)
-    count = 0  # feasible candidates, moved to the front
-    for k in range(alphas.size):
-        scale = max(1.0, max(_finite_abs(f[k]), _finite_abs(g[k])))
-        if g[k] <= f[k] + FEASIBILITY_TOLERANCE * scale:
-            alphas[count], f[count], g[count] = alphas[k], f[k], g[k]
-            count += 1
+    count = _feasible_first(alphas, f, g, alphas.size)
     if count == 0:
         return False, np.nan, np.nan, np.nan, np.nan
     i_max = _best(alphas, f, 1.0, count)
@@ -324,19 +340,12 @@ def _warm(a0, a1, b0, b1, lower, upper, low, high, hint, work):
                                               upper[right], right_limit)
         if not (np.isfinite(n0_i) and np.isfinite(n0_j)):
             continue
-        A = n1_i * d1_j - n1_j * d1_i
-        B = n0_i * d1_j + n1_i * d0_j - n0_j * d1_i - n1_j * d0_i
-        C = n0_i * d0_j - n0_j * d0_i
-        for alpha in _roots(A, B, C):
+        for alpha in _meetings(n0_i, n1_i, d0_i, d1_i, n0_j, n1_j, d0_j, d1_j):
             if low <= alpha <= high:
                 alphas[count] = alpha
                 count += 1
     f, g = _envelopes(a0, a1, b0, b1, lower, upper, kept, alphas[:count], work[3], work[4])
-    feasible = 0  # moved to the front, as _optimal's
-    for k in range(count):
-        if g[k] <= f[k] + FEASIBILITY_TOLERANCE * max(1.0, max(_finite_abs(f[k]), _finite_abs(g[k]))):
-            alphas[feasible], f[feasible], g[feasible] = alphas[k], f[k], g[k]
-            feasible += 1
+    feasible = _feasible_first(alphas, f, g, count)
     if feasible == 0:
         return False, False, nan, nan, nan, nan
     top, bottom = 0, 0  # the peaks themselves (no tie rule)
