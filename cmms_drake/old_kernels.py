@@ -280,6 +280,8 @@ def hinted(rows, delta, value, on_line, low, high, alpha_low, alpha_high, work, 
     controllable set bounds nor those of sdot^2 on a face); any other flat optimum goes to the
     full search.
     """
+    if not 0 <= slot < work[6].shape[0]:  # (numba checks no bounds)
+        raise ValueError("the hint slot is not one of the workspace's: 0 <= slot < HINTS")
     y = _line_rows(rows, delta, value, low, high, work) if on_line else _speed_rows(rows, value, low, high, work)
     a0, a1, b0, b1, lower, upper = y[0], y[1], y[2], y[3], y[4], y[5]
     hint = work[6][slot]

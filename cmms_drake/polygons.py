@@ -128,7 +128,7 @@ def _cut_all(lines, verts, count, planes, rows, taken, shear, scratch_lines, scr
     if count == 0:
         return 0
     u_low, u_high, x_low, x_high = _bounding_box(verts, count)
-    given_lines, given_verts = lines, verts
+    given_lines, given_verts, swapped = lines, verts, False
     for k in range(taken):
         j = rows[k]
         a, b, c = planes[j, 0] + shear * planes[j, 1], planes[j, 1], planes[j, 2]
@@ -139,10 +139,11 @@ def _cut_all(lines, verts, count, planes, rows, taken, shear, scratch_lines, scr
             continue
         count = m  # the cut polygon is in the scratch arrays: they swap roles (no copy a cut)
         lines, scratch_lines, verts, scratch_verts = scratch_lines, lines, scratch_verts, verts
+        swapped = not swapped
         if count == 0:
             break
         u_low, u_high, x_low, x_high = _bounding_box(verts, count)
-    if lines is not given_lines:
+    if swapped:
         _copy_rows(given_lines, lines, count)
         _copy_rows(given_verts, verts, count)
     return count

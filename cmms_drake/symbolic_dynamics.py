@@ -36,7 +36,7 @@ from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces_
 from pydrake.symbolic import Expression, ExpressionKind, MakeVectorVariable
 
 from cmms_drake import generated_cache
-from cmms_drake.errors import CmmsError, check_count
+from cmms_drake.errors import CmmsError, check_count, plain
 from cmms_drake.layout import PlantLayout, arm_structure_key, plant_layout
 from cmms_drake.model import CmmsModel, arm_package_paths
 from cmms_drake.robots import load_arm
@@ -290,12 +290,13 @@ class PlacedArmKinematics:
         """``[arm.<name>(*a) for arm, a in zip(placed, arguments)]`` (name "pose_and_jacobian" or
         "bias") for placed arms of one function, in one call of it: their points side by side
         (each arm's values as its own call's)."""
+        if name not in _TOGETHER:
+            raise CmmsError(f"together answers {' or '.join(_TOGETHER)}, not {plain(name)}")
+        method, answer = _TOGETHER[name]
         counts = [len(parts[0]) for parts in arguments]
         rows = [np.ascontiguousarray(np.concatenate(parts).T) for parts in zip(*arguments)]  # q (n, M), dq
         p_EO = np.concatenate([np.broadcast_to(arm._p_EO, (3, count)) for arm, count in zip(placed, counts)], axis=1)
-        function = placed[0].function
-        out = function.pose(*rows, p_EO) if name == "pose_and_jacobian" else function.bias(*rows, p_EO)
-        answer = PlacedArmKinematics._posed if name == "pose_and_jacobian" else PlacedArmKinematics._biased
+        out = getattr(placed[0].function, method)(*rows, p_EO)
         parts = np.split(out, np.cumsum(counts)[:-1], axis=1)
         return [answer(arm, np.ascontiguousarray(part)) for arm, part in zip(placed, parts)]
 
@@ -309,6 +310,10 @@ class PlacedArmKinematics:
     def _biased(self, out):
         """:meth:`bias` from the function's bias (6, m)."""
         return (self._R_WB @ out.reshape(2, 3, -1)).reshape(6, -1).T
+
+
+#: PlacedArmKinematics.together's questions: the function's method and the placed answer of each.
+_TOGETHER = {"pose_and_jacobian": ("pose", PlacedArmKinematics._posed), "bias": ("bias", PlacedArmKinematics._biased)}
 
 
 def _in_world(R_WB, p_WB, J_B, p_BP, n):

@@ -572,6 +572,18 @@ def test_arms_stepped_together_equal_one_by_one(monkeypatch):
             np.testing.assert_array_equal(part, expected)
 
 
+def test_placed_arms_answer_only_their_questions_together():
+    """PlacedArmKinematics.together names what it answers where asked anything else."""
+    arms = ur5_arm_paths()
+    placed = [arm._kinematics._generated for arm in arms]
+    q = np.zeros((20, 6))
+    with pytest.raises(CmmsError, match="together answers pose_and_jacobian or bias, not 'jacobian_rate'"):
+        type(placed[0]).together("jacobian_rate", placed, [(q, q), (q, q)])
+    for value, alone in zip(type(placed[0]).together("bias", placed, [(q, q), (q + 0.1, q)]),
+                            (placed[0].bias(q, q), placed[1].bias(q + 0.1, q))):
+        np.testing.assert_array_equal(value, alone)
+
+
 def test_arms_stepped_together_raise_the_first_arms_error():
     """The error of the first arm that fails, in order, as one arm after the other would raise."""
     arms = ur5_arm_paths()

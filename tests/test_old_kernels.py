@@ -186,6 +186,12 @@ def test_a_workspace_for_other_rows_is_refused():
     found = old_kernels.extremes_at_speed(arrays, 1.0, -np.inf, np.inf, *alpha_range,
                                           old_kernels.workspace(arrays.shape[1] + 1))
     assert_same(old.optimal_load_distribution(old.at_speed(old.StageRows(*arrays), 1.0), alpha_range), found)
+    work = old_kernels.workspace(arrays.shape[1] + 1)
+    for slot in (-1, old_kernels.HINTS):  # a warm start the workspace does not hold
+        with pytest.raises(ValueError, match="hint slot is not one of the workspace's"):
+            old_kernels.hinted(arrays, 0.0, 1.0, False, -np.inf, np.inf, *alpha_range, work, slot)
+    assert_same(old.optimal_load_distribution(old.at_speed(old.StageRows(*arrays), 1.0), alpha_range),
+                old_kernels.hinted(arrays, 0.0, 1.0, False, -np.inf, np.inf, *alpha_range, work, 0))
 
 
 @pytest.mark.parametrize("case", ["5.1", "5.3"])
