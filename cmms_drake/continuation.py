@@ -332,7 +332,7 @@ def _newton_steps(J, error, rank):
     """The minimum-norm steps J^+ e (m, n) for J (m, 6, n) of rank ``rank`` and e (m, 6): by LU
     where every J is square (J^+ = J^-1; cheaper than the SVD), else by :class:`_Task`."""
     factors = _square_factors(J, rank)
-    return _Task.of(J, rank).solve(error) if factors is None else square_solves.solve(*factors, error)
+    return _Task.of(J, rank).solve(error) if factors is None else square_solves._solve(*factors, error)
 
 
 def _square_factors(J, rank):
@@ -341,7 +341,7 @@ def _square_factors(J, rank):
     arm is redundant, the SVD's route (its truncated inverse) answers."""
     if not J.shape[1] == J.shape[2] == rank:
         return None
-    LU, swaps, singular = square_solves.factor(np.ascontiguousarray(J))
+    LU, swaps, singular = square_solves._factor(np.ascontiguousarray(J))
     return None if singular.any() else (LU, swaps)
 
 
@@ -738,8 +738,8 @@ class ContinuationJointPath:
         """:meth:`_finish` as steps (:func:`_driven`)."""
         factors = _square_factors(J, self._rank)
         if factors is not None:  # (q' and q'' from one factorization)
-            dq = square_solves.solve(*factors, target.V)
-            ddq = square_solves.solve(*factors, target.A - (yield ("bias", q, dq)))
+            dq = square_solves._solve(*factors, np.ascontiguousarray(target.V))
+            ddq = square_solves._solve(*factors, np.ascontiguousarray(target.A - (yield ("bias", q, dq))))
             if not singularities:
                 return _Points(s, q, dq, ddq, np.full(len(s), np.nan), np.full(len(s), np.nan))
             return _Points(s, q, dq, ddq, _Task.margins(J), self._signs(J))

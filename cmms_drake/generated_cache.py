@@ -21,6 +21,8 @@ import pathlib
 import sys
 import threading
 
+from cmms_drake.errors import CmmsError, plain
+
 #: What precedes a generated source: the modules it uses and numba's decorator (``cache`` for a
 #: module file: numba caches only functions of files).
 _HEADER = 'import numpy as np\nfrom numba import njit\n\n\n@njit(cache={cache}, error_model="numpy")\n'
@@ -38,7 +40,11 @@ def directory():
 def compiled(source, name):
     """numba's compilation of the function ``name`` that ``source`` (Python, using ``np``) defines:
     from its module file in :func:`directory` (numba compiles it on its first call and later
-    processes load that), else compiled in memory."""
+    processes load that), else compiled in memory. A source that is not text, or a name that
+    is not a Python identifier, is refused with the package's error."""
+    if not isinstance(source, str) or not isinstance(name, str) or not name.isidentifier():
+        raise CmmsError(f"compiled takes Python source text and the identifier of its function, got "
+                        f"{type(source).__name__} and {plain(name)}")
     path = _module_file(_HEADER.format(cache=True) + source, name)
     if path is not None:
         module_name = f"cmms_drake_generated_{path.stem}"
@@ -47,11 +53,18 @@ def compiled(source, name):
         sys.modules[module_name] = module  # (numba imports it by name to load its cache)
         try:
             spec.loader.exec_module(module)
-            return getattr(module, name)
+            return _defined(vars(module), name)
         except RuntimeError:  # numba's: nowhere to write its cache beside the file or in its own
             del sys.modules[module_name]
     namespace = {}
     exec(compile(_HEADER.format(cache=False) + source, f"<cmms_drake compiled {name}>", "exec"), namespace)
+    return _defined(namespace, name)
+
+
+def _defined(namespace, name):
+    """The function ``name`` of a source's ``namespace``, or the package's error."""
+    if name not in namespace:
+        raise CmmsError(f"the source given to compiled defines no function {name!r}")
     return namespace[name]
 
 

@@ -13,11 +13,41 @@ rounding (its blocked and recursive orders round differently).
 import numpy as np
 from numba import njit
 
+from cmms_drake.errors import CmmsError, plain, real_array
+
+
+def factor(J):
+    """The LU factors of J (m, n, n), real: (LU (m, n, n), the rows swapped at each step (m, n),
+    whether each matrix is singular (m,): a pivot exactly 0), or the package's error."""
+    J = _real(J, "J")
+    if J.ndim != 3 or J.shape[1] != J.shape[2]:
+        raise CmmsError(f"J must be m square matrices, shape (m, n, n), got {J.shape}")
+    return _factor(J)
+
+
+def solve(LU, swaps, b):
+    """x (m, n) with J x = b (m, n, real) for the factors ``LU``, ``swaps`` of :func:`factor`
+    (of non-singular J), or the package's error."""
+    b = _real(b, "b")
+    if not (isinstance(LU, np.ndarray) and isinstance(swaps, np.ndarray) and LU.dtype == float
+            and swaps.dtype == np.int64 and LU.ndim == 3 and swaps.shape == LU.shape[:2]):
+        raise CmmsError("LU and swaps must be factor()'s factors")
+    if b.shape != LU.shape[:2]:
+        raise CmmsError(f"b must have shape {LU.shape[:2]} for these factors, got {b.shape}")
+    return _solve(np.ascontiguousarray(LU), np.ascontiguousarray(swaps), b)
+
+
+def _real(values, name):
+    """``values`` as a C-contiguous float64 array, or the package's error."""
+    try:
+        return np.ascontiguousarray(real_array(values))
+    except (TypeError, ValueError):
+        raise CmmsError(f"{name} must be real numbers, got {plain(values)}") from None
+
 
 @njit(cache=True, error_model="numpy")
-def factor(J):
-    """The LU factors of J (m, n, n): (LU (m, n, n), the rows swapped at each step (m, n),
-    whether each matrix is singular (m,): a pivot exactly 0)."""
+def _factor(J):
+    """:func:`factor` of J (m, n, n), C-contiguous float64 (the continuation's own)."""
     m, n = J.shape[0], J.shape[1]
     LU, swaps, singular = J.copy(), np.empty((m, n), dtype=np.int64), np.zeros(m, dtype=np.bool_)
     for p in range(m):
@@ -42,8 +72,8 @@ def factor(J):
 
 
 @njit(cache=True, error_model="numpy")
-def solve(LU, swaps, b):
-    """x (m, n) with J x = b (m, n) for the factors of :func:`factor` (of non-singular J)."""
+def _solve(LU, swaps, b):
+    """:func:`solve` for factors of :func:`_factor` and b (m, n), C-contiguous float64."""
     m, n = b.shape
     x = b.copy()
     for p in range(m):

@@ -4,8 +4,10 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from cmms_drake import generated_cache
+from cmms_drake.errors import CmmsError
 
 SOURCE = ("def f(q, p, out):\n    for k in range(out.shape[1]):\n        q0 = q[0, k]\n        p0 = p[0, k]\n"
           "        out[0, k] = np.sqrt(q0) * p0\n        out[1, k] = q0 - 2.5\n")
@@ -81,3 +83,15 @@ def test_the_default_directory_is_in_the_user_cache(monkeypatch):
     assert generated_cache.directory() == pathlib.Path("/somewhere/cmms_drake")
     monkeypatch.delenv("XDG_CACHE_HOME")
     assert generated_cache.directory() == pathlib.Path(os.path.expanduser("~")) / ".cache" / "cmms_drake"
+
+
+def test_bad_input_gets_the_package_error(tmp_path, monkeypatch):
+    """Source that is not text, a name that is not an identifier, and a source that does not
+    define its name are refused, with a cache directory and without."""
+    for chosen in (str(tmp_path), ""):
+        monkeypatch.setenv("CMMS_DRAKE_CACHE_DIR", chosen)
+        for source, name in ((b"def f(): pass", "f"), (SOURCE, "f g"), (SOURCE, None), (SOURCE, "../f")):
+            with pytest.raises(CmmsError, match="Python source text and the identifier"):
+                generated_cache.compiled(source, name)
+        with pytest.raises(CmmsError, match="defines no function 'g'"):
+            generated_cache.compiled(SOURCE, "g")

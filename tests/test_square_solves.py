@@ -1,6 +1,8 @@
 import numpy as np
+import pytest
 
 from cmms_drake import square_solves
+from cmms_drake.errors import CmmsError
 
 
 def solved(J, b):
@@ -40,3 +42,20 @@ def test_singular_matrices_are_told_and_nan_propagates():
     x = square_solves.solve(LU[[0]], swaps[[0]], b[[0]])
     np.testing.assert_allclose(x, np.linalg.solve(J[:1], b[:1, :, None])[..., 0], rtol=1e-12)
     assert np.isnan(square_solves.solve(LU[[3]], swaps[[3]], b[[3]])).all()
+
+
+def test_bad_input_gets_the_package_error():
+    """Matrices that are not m square ones, non-numbers, and factors or right-hand sides that do
+    not belong together are refused (the compiled loops check no bounds)."""
+    J, b = np.eye(3)[None].repeat(2, axis=0), np.ones((2, 3))
+    LU, swaps, _ = square_solves.factor(J)
+    for bad, what in ((np.ones((2, 3, 4)), "square matrices"), (np.ones((3, 3)), "square matrices"),
+                      ([["a"]], "real numbers"), (np.ones((1, 2, 2)) * 1j, "real numbers")):
+        with pytest.raises(CmmsError, match=what):
+            square_solves.factor(bad)
+    for args, what in (((LU, swaps, np.ones((2, 4))), "b must have shape"), ((LU, swaps, "b"), "real numbers"),
+                       ((LU, swaps[:1], b), "factor\\(\\)'s factors"), ((LU, swaps.astype(float), b), "factors"),
+                       ((LU.tolist(), swaps, b), "factors")):
+        with pytest.raises(CmmsError, match=what):
+            square_solves.solve(*args)
+    np.testing.assert_array_equal(square_solves.solve(LU, swaps, b.tolist()), b)
