@@ -7,11 +7,10 @@ and joint path, prepared once per case, for ours and for Drake's alike; repeats 
 and its ratio to Drake's Toppra on the alpha = 0 problem (the bar welded to arm 2, torque
 limits only) at the same gridpoints. Our plans include their torque check between
 gridpoints and plan()'s final checks (``torque_tolerance`` default) unless marked
-"unchecked". Then the UR5 pair's LPP against Drake's Toppra on its welded alpha = 1 problem
-(also with its generated dynamics compiled: CmmsProblem.compile_dynamics, for repeated plans),
+"unchecked". Then the UR5 pair's LPP against Drake's Toppra on its welded alpha = 1 problem,
 a plan's trajectories after planning, a plan of a scenario never seen before against a cached
 one (case 5.1, and a new payload of the UR5 pair), and the first plan() of a fresh process with
-and without the compiled kernels' cache.
+and without the caches of compiled code.
 Machines are shared and noisy: read the ratios, not the times.
 """
 
@@ -28,7 +27,6 @@ import numpy as np
 from cmms_drake import CmmsProblem, paper_scenario, ur5_pair
 from cmms_drake.drake_toppra import DrakeToppraBaseline
 from cmms_drake.planning import plan
-from cmms_drake.symbolic_dynamics import clear_cache
 
 #: (method, integrator, options) per case: the issue's targets, and the unchecked plans for
 #: the cost of the checks (Drake's Toppra has none).
@@ -97,15 +95,6 @@ def spatial(repeats, N=100):
                                    lambda: plan(ur5.system, "lpp", gridpoints=grid, problem=ur5)], repeats)
     print(f"UR5 pair, N = {N}: Drake Toppra (arm A carries) {1e3 * reference:.1f} ms, LPP {1e3 * lpp:.1f} ms, "
           f"ratio {lpp / reference:.2f}")
-    started = time.perf_counter()
-    ur5.compile_dynamics()
-    compiling = time.perf_counter() - started
-    reference, lpp = median_times([lambda: drake.solve(grid),
-                                   lambda: plan(ur5.system, "lpp", gridpoints=grid, problem=ur5)], repeats)
-    print(f"UR5 pair, N = {N}, its dynamics compiled (CmmsProblem.compile_dynamics, {compiling:.2f} s: seconds "
-          "the first time on a machine, then loaded from the cache of cmms_drake.generated_cache): Drake "
-          f"Toppra {1e3 * reference:.1f} ms, LPP {1e3 * lpp:.1f} ms, ratio {lpp / reference:.2f}")
-    clear_cache()  # (the rows after this one are timed with the numpy code, as a fresh process has it)
 
 
 def trajectories(repeats, N=100):
@@ -149,13 +138,13 @@ def new_scenarios(repeats, N=100):
 
 
 def first_plans():
-    """The first plan() of a fresh process, import included, per method: with an empty cache of
-    compiled kernels (a fresh install), then again with the cache it left."""
+    """The first plan() of a fresh process, import included, per method: with empty caches of
+    compiled kernels and generated functions (a fresh install), then again with the caches it left."""
     for method in ("lpp", "old"):
         script = ("import time; t = time.perf_counter(); import cmms_drake; "
                   f"cmms_drake.plan(cmms_drake.paper_scenario('5.1'), {method!r}); print(time.perf_counter() - t)")
         with tempfile.TemporaryDirectory() as cache:
-            environment = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            environment = dict(os.environ, NUMBA_CACHE_DIR=cache, CMMS_DRAKE_CACHE_DIR=cache)
             times = [float(subprocess.run([sys.executable, "-c", script], env=environment, check=True,
                                           capture_output=True, text=True).stdout) for _ in range(2)]
         print(f"first {method.upper()} plan of a fresh process, import included: {times[0]:.1f} s with an "

@@ -90,16 +90,15 @@ class CmmsProblem:
 
     def compile_dynamics(self):
         """Compile the functions generated from Drake's symbolic plant for this problem's arms
-        (their dynamics, and the kinematics a continuation IK follows) with numba, for plans
-        repeated many times, as in a control loop: a UR5's terms at a plan's 199 points take
-        about 0.1 ms instead of 1.2, the UR5 pair's plan a fifth less. Compiling takes seconds
-        (3.4 s for the UR5's terms and kinematics, about 1 s for the paper's arms, more for arms
-        of skew axes and full inertias) the first time on a machine for arms of one structure
-        (masses and inertias included), which share the compiled functions; numba keeps their
-        code in a cache directory (:mod:`~cmms_drake.generated_cache`, ``CMMS_DRAKE_CACHE_DIR``),
-        from which later processes load it in a fraction of a second. Plans equal those of the
-        numpy code to rounding (each compiled function is checked against it). Nothing to do
-        where the plant answers point by point."""
+        (their dynamics, and the kinematics a continuation IK follows) with numba now, instead of
+        on their first call in a plan. Compiling takes seconds (about 3.4 s for a UR5's terms and
+        kinematics, 0.5 s for the paper's arm, more for arms of skew axes and full inertias) the
+        first time on a machine for arms of one structure (masses and inertias included: they
+        are constants of the code), which share the compiled functions; numba keeps their code
+        in a cache directory (:mod:`~cmms_drake.generated_cache`, ``CMMS_DRAKE_CACHE_DIR``), from
+        which later processes load it in a fraction of a second. Plans equal those of the numpy
+        code to rounding (each compiled function is checked against it). Nothing to do where the
+        plant answers point by point."""
         self.dynamics.compile_generated()
 
     def lpp(self, load_split=None, interpolation=False):

@@ -2,15 +2,21 @@
 
 :class:`~cmms_drake.dynamics.PathDynamics` asks the numeric plant point by point (tens of
 microseconds of pybind calls each). :class:`SymbolicCoefficients` computes the same quantities for
-m points with one straight-line numpy function per arm model:
+m points with one generated function per arm model:
 
 * Each arm is parsed alone (:func:`cmms_drake.robots.load_arm`) with its base frame B
   as the world, converted with ``ToSymbolic()``, and asked for its inverse dynamics
   (``CalcInverseDynamics``: M v' and M v'' + C(q, v') v'), gravity forces (linear in
   the gravity vector g_B), the Jacobian of a point P of its end-effector frame and P's
   position, with q, v', v'', p_EP and g_B symbolic. The expressions are walked once
-  (``Expression.Unapply``), common subexpressions computed once, and compiled into a
-  numpy function of arrays over the points (all arms of one model in one call).
+  (``Expression.Unapply``), common subexpressions computed once, and written out as
+  straight-line numpy code over arrays of the points (all arms of one model in one call).
+  Its first call compiles it with numba as one loop over the points (checked against the
+  numpy code; about 0.5 s for the paper's arm, 2.5 s for a UR5's terms, the first time on a
+  machine, then loaded from :mod:`~cmms_drake.generated_cache`), which answers from then on:
+  the numpy code's small operations cost more than their arithmetic (the terms of two arms at
+  a plan's 199 points: 66 us instead of 144 for the paper's arms, 0.11 ms instead of 1.1 for
+  the UR5 pair's); where numba fails, the numpy code answers.
   Functions are cached by the arm's structure (bodies, inertias, joints, rotor
   inertias, end-effector frame), so identical arms share one, whatever their base pose.
 * The base pose X_WB turns the results into the world (J, P) numerically.
@@ -75,7 +81,9 @@ def _compiled(source, name):
 def _looped(source):
     """The generated ``source`` (:func:`_source`) as one loop over the points (its arguments' and
     out's second axis, k), each point's values scalars, for numba: the same operations in the same
-    order at every point."""
+    order at every point. (Its constants stay literals: made arguments, they would let arms that
+    differ in their numbers only share one compilation, but that compiles two to three times
+    longer, 6 s instead of 2.5 for the UR5's terms.)"""
     header, *body = source.splitlines()
     lines = [header, "    for k in range(out.shape[1]):"]
     for line in body:
@@ -126,8 +134,9 @@ def _bias_arguments(n):
 
 
 class GeneratedFunction:
-    """One generated function of rows of arrays (:func:`_source`), as numpy code or, after
-    :meth:`compile`, compiled by numba as one loop over the points (thread-safe).
+    """One generated function of rows of arrays (:func:`_source`): numba's compilation of it as one
+    loop over the points (:meth:`compile`, on its first call), or where that fails its numpy code
+    (thread-safe).
 
     Args:
         source: the generated source of ``def <name>(<arguments>, out)``.
@@ -139,6 +148,8 @@ class GeneratedFunction:
     def __init__(self, source, name, sizes, rows):
         self.source, self.name, self.sizes, self.rows = source, name, dict(sizes), rows
         self._numpy, self._loop = _compiled(_released(source), name), None
+        #: Why the loop does not answer, once compiling it on first use failed (else None).
+        self.compile_error = None
         self._lock = threading.Lock()
 
     @property
@@ -149,23 +160,34 @@ class GeneratedFunction:
     def __call__(self, arguments):
         """The ``rows`` results over the arguments' broadcast trailing shape (arrays, each with
         its ``sizes`` rows first, else the package's error)."""
+        shape = self._shape(arguments)
+        if self._loop is None and self.compile_error is None:
+            try:
+                self.compile()
+            except Exception as error:  # (numba's own errors too) the numpy code answers alike
+                self.compile_error = error
+        if self._loop is None:
+            return self._numpy_values(arguments, shape)
+        flat = [np.ascontiguousarray(np.broadcast_to(x, x.shape[:1] + shape), dtype=float).reshape(x.shape[0], -1)
+                for x in arguments]
+        out = np.empty((self.rows, flat[0].shape[1]))
+        self._loop(*flat, out)
+        return out.reshape((self.rows,) + shape)
+
+    def _shape(self, arguments):
+        """The arguments' broadcast trailing shape, or the package's error."""
         shapes = [np.shape(x) for x in arguments]
         if [shape[:1] for shape in shapes] != [(size,) for size in self.sizes.values()]:
             raise CmmsError(f"{self.name} takes arrays of {list(self.sizes.values())} rows, got shapes {shapes}")
         try:
-            shape = np.broadcast_shapes(*(shape[1:] for shape in shapes))
+            return np.broadcast_shapes(*(shape[1:] for shape in shapes))
         except ValueError:
             raise CmmsError(f"{self.name}: the arguments' shapes {shapes} do not broadcast") from None
-        loop = self._loop
-        if loop is None:
-            out = np.empty((self.rows,) + shape)
-            self._numpy(*arguments, out)
-            return out
-        flat = [np.ascontiguousarray(np.broadcast_to(x, x.shape[:1] + shape), dtype=float).reshape(x.shape[0], -1)
-                for x in arguments]
-        out = np.empty((self.rows, flat[0].shape[1]))
-        loop(*flat, out)
-        return out.reshape((self.rows,) + shape)
+
+    def _numpy_values(self, arguments, shape):
+        out = np.empty((self.rows,) + shape)
+        self._numpy(*arguments, out)
+        return out
 
     def compile(self):
         """Compile the loop (seconds for a spatial arm's terms the first time on a machine, then
@@ -178,7 +200,7 @@ class GeneratedFunction:
             rng = np.random.default_rng(0)
             probe = [rng.uniform(-2.0, 2.0, (size, 8)) for size in self.sizes.values()]
             with np.errstate(all="ignore"):  # (random values may leave an operation's domain)
-                expected, out = self(probe), np.empty((self.rows, 8))
+                expected, out = self._numpy_values(probe, (8,)), np.empty((self.rows, 8))
                 loop(*probe, out)
             scale = max(1.0, np.abs(expected[np.isfinite(expected)]).max(initial=0.0))
             if not np.allclose(out, expected, rtol=1e-12, atol=1e-12 * scale, equal_nan=True):

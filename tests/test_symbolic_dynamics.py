@@ -303,24 +303,34 @@ def test_joint_paths_from_the_generated_kinematics_equal_the_plants():
     assert_threads_agree(lambda: path.evaluate_many(s), path.evaluate_many(s))
 
 
-def test_compiled_functions_equal_the_numpy_code():
-    """The generated functions compiled with numba (one loop over the points) give the numpy
-    code's terms and kinematics, for arguments that broadcast (two arms of one structure); threads
-    compiling at once get one compiled function. (Fresh functions: the ones cached stay as the
-    other tests find them; the UR5 pair's are compiled in the next test.)"""
+def _numba_fails(source, name):
+    raise RuntimeError("numba cannot compile this")
+
+
+def test_compiled_functions_equal_the_numpy_code(monkeypatch):
+    """A generated function compiles itself on its first call; where numba fails, its numpy code
+    answers (and the function keeps the error). The compiled functions (one loop over the points)
+    give the numpy code's terms and kinematics, for arguments that broadcast (two arms of one
+    structure); threads compiling at once get one compiled function. (Fresh functions: the ones
+    cached stay as the other tests find them.)"""
     clear_cache()
     try:
         system = paper_scenario("5.1")
         model = build_plant(system)
         symbolic = SymbolicCoefficients(system, model)
         states = random_states(model, np.random.default_rng(7), 30)
-        expected = symbolic.evaluate(*states)
         X_EO = RigidTransform(RollPitchYaw(0.2, -0.1, 0.4), [0.05, 0.0, 0.1])
         kinematics = symbolic.arm_kinematics(0, X_EO)
+        functions = [symbolic.functions[0]._function, kinematics.function._pose, kinematics.function._bias]
+        assert not any(function.compiled for function in functions)
         n = kinematics.function.num_joints
         q, dq = np.random.default_rng(8).uniform(-2, 2, (30, n)), np.random.default_rng(9).normal(size=(30, n))
-        expected_kinematics = (*kinematics.pose_and_jacobian(q), kinematics.bias(q, dq))
-        assert not symbolic.functions[0].compiled and not kinematics.function.compiled
+        with monkeypatch.context() as patch:
+            patch.setattr(symbolic_dynamics.generated_cache, "compiled", _numba_fails)
+            expected = symbolic.evaluate(*states)
+            expected_kinematics = (*kinematics.pose_and_jacobian(q), kinematics.bias(q, dq))
+        assert not any(function.compiled for function in functions)
+        assert all(isinstance(function.compile_error, RuntimeError) for function in functions)
         threads = [threading.Thread(target=symbolic.compile) for _ in range(2)]
         for thread in threads:
             thread.start()
@@ -335,18 +345,26 @@ def test_compiled_functions_equal_the_numpy_code():
         for name, value, reference in zip(("R", "p", "J", "bias"), (*kinematics.pose_and_jacobian(q),
                                                                     kinematics.bias(q, dq)), expected_kinematics):
             close(value, reference, name)
+        clear_cache()
+        fresh = SymbolicCoefficients(system, model)
+        close(fresh.evaluate(*states).a, expected.a, "a of a first call")
+        assert fresh.functions[0].compiled and fresh.functions[0]._function.compile_error is None
     finally:
         clear_cache()
 
 
-def test_a_compiled_problem_plans_as_before():
-    """CmmsProblem.compile_dynamics: the UR5 pair's plans (generated terms and the continuation's
-    generated kinematics, compiled) equal those of the numpy code to rounding."""
+def test_a_compiled_problem_plans_as_before(monkeypatch):
+    """The UR5 pair's plans with its generated terms and the continuation's generated kinematics
+    compiled (CmmsProblem.compile_dynamics, or on their first call) equal those of the numpy code
+    to rounding."""
     clear_cache()
     try:
-        problem = CmmsProblem(ur5_system())
         grid = np.linspace(0.0, 1.0, 30)
-        before = plan(problem.system, "lpp", gridpoints=grid, problem=problem)
+        with monkeypatch.context() as patch:
+            patch.setattr(symbolic_dynamics.generated_cache, "compiled", _numba_fails)
+            problem = CmmsProblem(ur5_system())
+            before = plan(problem.system, "lpp", gridpoints=grid, problem=problem)
+        assert not any(function.compiled for function in problem.dynamics._symbolic.functions)
         problem.compile_dynamics()
         assert all(function.compiled for function in problem.dynamics._symbolic.functions)
         assert all(path._kinematics._generated.function.compiled for path in problem.dynamics.joint_path.arm_paths)
@@ -386,14 +404,33 @@ def test_a_generated_function_compiles_to_the_same_values():
               "    t5 = q1 * p0 - 2.5\n    out[0] = t4\n    out[1] = t5\n    out[2] = 0.0\n")
     function = symbolic_dynamics.GeneratedFunction(source, "f", {"q": 2, "p": 1}, 3)
     q, p = np.random.default_rng(10).uniform(-2.0, 2.0, (2, 3, 5)), np.full((1, 3, 1), 0.5)
+    expected = np.empty((3, 3, 5))
     with np.errstate(invalid="ignore"):  # (sqrt of the negative ones)
-        expected = function((q, p))
-    assert expected.shape == (3, 3, 5) and np.isnan(expected[0]).any()
-    function.compile()
-    assert function.compiled
+        symbolic_dynamics._compiled(source, "f")(q, p, expected)
+    assert np.isnan(expected[0]).any()
+    assert not function.compiled
     np.testing.assert_allclose(function((q, p)), expected, rtol=1e-15, atol=0.0)
+    assert function.compiled  # (on its first call)
     np.testing.assert_array_equal(function((q[:, 0, 0], p[:, 0, 0])), expected[:, 0, 0])
     for bad, what in (((q,), "takes arrays of"), ((q[:1], p), "takes arrays of"),
                       ((q[:, :, :2], p[:, :2, :]), "do not broadcast"), ((q[:, :2], p), "do not broadcast")):
         with pytest.raises(CmmsError, match=what):
             function(bad)
+
+
+def test_a_loop_that_differs_from_the_numpy_code_is_refused(monkeypatch):
+    """compile() refuses a loop whose values differ from the numpy code's with the package's error;
+    on a first call the function then answers with its numpy code."""
+    source = "def f(q, out):\n    q0 = q[0]\n    t2 = q0 * 3.0\n    out[0] = t2\n"
+
+    def wrong(loop_source, name):
+        def loop(q, out):
+            out[0] = q[0] * 3.0 + 1e-9
+        return loop
+
+    monkeypatch.setattr(symbolic_dynamics.generated_cache, "compiled", wrong)
+    with pytest.raises(CmmsError, match="differs from its numpy code"):
+        symbolic_dynamics.GeneratedFunction(source, "f", {"q": 1}, 1).compile()
+    function = symbolic_dynamics.GeneratedFunction(source, "f", {"q": 1}, 1)
+    np.testing.assert_array_equal(function((np.array([[1.0, 2.0]]),)), [[3.0, 6.0]])
+    assert not function.compiled and isinstance(function.compile_error, CmmsError)
