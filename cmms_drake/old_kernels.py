@@ -233,7 +233,7 @@ def workspace(rows):
 
 
 #: The warm starts a workspace keeps: one for each kind of question a pass asks in turn.
-HINTS = 4
+HINTS = 6
 
 
 @njit(cache=True, error_model="numpy")

@@ -22,14 +22,21 @@ import numpy as np
 from numba import njit
 
 from cmms_drake import old_kernels, switching_kernels
+from cmms_drake.old import FEASIBILITY_TOLERANCE
 
 
 #: The warm starts (:func:`~cmms_drake.old_kernels.hinted`) of a pass's kinds of
 #: question, each its own: sdot^2 on a stage's lower and upper face, sddot toward the next
-#: controllable set, and sddot alone (the splits, the switching curves). The feasibility tests
-#: take the full search: most find nothing, where a warm start cannot answer, and the functions
-#: above them would each compile the warm search once more (seconds of a first plan).
-_LOWER_FACE, _UPPER_FACE, _TOWARD, _ALONE = 0, 1, 2, 3
+#: controllable set, sddot alone (the splits, the switching curves), and sddot alone just above
+#: and just below a controllable set (:func:`_surely_infeasible`). The feasibility tests
+#: themselves take the full search: most find nothing, where a warm start cannot answer, and
+#: the functions above them would each compile the warm search once more (seconds of a first plan).
+_LOWER_FACE, _UPPER_FACE, _TOWARD, _ALONE, _ABOVE, _BELOW = 0, 1, 2, 3, 4, 5
+
+#: How far (relative to their magnitudes, as FEASIBILITY_TOLERANCE is) the least sddot at a
+#: speed must lie above the sddot interval toward the next controllable set (or the largest
+#: below it) for :func:`_surely_infeasible` to refuse the speed without the full test.
+_CLEAR = 4.0 * FEASIBILITY_TOLERANCE
 
 
 @njit(cache=True, error_model="numpy")
@@ -48,6 +55,24 @@ def _feasible(rows, delta, x, low_next, high_next, alpha_low, alpha_high, work):
         return False
     low, high = _u_interval(delta, x, low_next, high_next)
     return old_kernels.extremes_at_speed(rows, x, low, high, alpha_low, alpha_high, work)[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _surely_infeasible(rows, delta, x, low_next, high_next, alpha_low, alpha_high, work, slot):
+    """True where no sddot at sdot^2 = x >= 0 takes x into [low_next, high_next]: where no
+    (sddot, alpha) is admissible at x at all, or the least admissible sddot lies clearly above
+    the interval that reaches the set (or the largest clearly below it), told by a warm-started
+    search of sddot alone (:func:`~cmms_drake.old_kernels.hinted`, hint ``slot``; about 1 us
+    where the full test costs 5). False where they do not tell: then :func:`_feasible` must.
+    (The least and largest admissible sddot bound every admissible one, so a True is the full
+    test's False, up to the speeds within its tolerance of the set's edge.)"""
+    low, high = _u_interval(delta, x, low_next, high_next)
+    found, u_min, u_max, _, _ = old_kernels.hinted(rows, delta, x, False, -np.inf, np.inf, alpha_low, alpha_high,
+                                                   work, slot)
+    if not found:
+        return True
+    return (u_min - high > _CLEAR * max(1.0, abs(high), abs(u_min)) or
+            low - u_max > _CLEAR * max(1.0, abs(low), abs(u_max)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -126,11 +151,15 @@ def _x_range(rows, delta, low_next, high_next, alpha_low, alpha_high, work, x_ma
         if not found or not _feasible(rows, delta, top, low_next, high_next, alpha_low, alpha_high, work):
             return False, 0.0, 0.0
         low = high = top
-    if _feasible(rows, delta, high + 1e-9 * max(1.0, high), low_next, high_next, alpha_low, alpha_high, work):
+    above = high + 1e-9 * max(1.0, high)
+    if not _surely_infeasible(rows, delta, above, low_next, high_next, alpha_low, alpha_high, work, _ABOVE) and \
+            _feasible(rows, delta, above, low_next, high_next, alpha_low, alpha_high, work):
         outside = _upper_bracket(rows, delta, high, alpha_low, alpha_high, work, x_max)
         high = _boundary(rows, delta, high, outside, low_next, high_next, alpha_low, alpha_high, work, bisections)
-    if low > 0.0 and _feasible(rows, delta, max(0.0, low - 1e-9 * max(1.0, low)), low_next, high_next,
-                               alpha_low, alpha_high, work):
+    below = max(0.0, low - 1e-9 * max(1.0, low))
+    if low > 0.0 and not _surely_infeasible(rows, delta, below, low_next, high_next, alpha_low, alpha_high, work,
+                                            _BELOW) and \
+            _feasible(rows, delta, below, low_next, high_next, alpha_low, alpha_high, work):
         if _feasible(rows, delta, 0.0, low_next, high_next, alpha_low, alpha_high, work):
             low = 0.0
         else:

@@ -5,7 +5,7 @@ start from the last search's curves (old_kernels.hinted), so they agree to round
 import numpy as np
 import pytest
 
-from cmms_drake import CmmsProblem, paper_scenario
+from cmms_drake import CmmsProblem, old_kernels, paper_scenario, split_passes
 from cmms_drake.errors import CmmsError, InfeasibleError
 from cmms_drake.planning import build_stages
 from cmms_drake.reachability import reachability
@@ -98,3 +98,30 @@ def test_stages_of_fewer_rows_are_padded_with_rows_that_hold_everywhere(problem)
     for x in np.linspace(0.0, 1.2 * last.max_x(), 7):
         assert padded.u_bounds(x) == last.u_bounds(x)
     assert padded.max_x() == last.max_x()
+
+
+def test_a_speed_refused_without_the_full_test_is_infeasible(problem):
+    """_surely_infeasible (a warm-started search of sddot alone) refuses a speed only where the
+    full feasibility test finds nothing: just above and below each controllable set, where the
+    backward pass asks, and at speeds and next sets around them; and it answers most of the
+    tests just above the sets (what it is for)."""
+    grid = np.linspace(0.0, 1.0, 61)
+    stages = build_stages(problem, "old", grid)
+    K, _ = stages.backward_pass(0.0)
+    rng = np.random.default_rng(5)
+    work = old_kernels.workspace(stages.rows.shape[2] + 1)
+    refused = above = 0
+    for i in range(len(grid) - 2, -1, -1):
+        rows, delta = stages.rows[i], stages.deltas[i]
+        low, high = K[i]
+        tests = [(high + 1e-9 * max(1.0, high), K[i + 1]), (max(0.0, low - 1e-9 * max(1.0, low)), K[i + 1])]
+        tests += [(x, K[i + 1]) for x in high * rng.uniform(0.5, 1.5, 3)]
+        tests += [(x, np.sort(K[i + 1] * rng.uniform(0.8, 1.2, 2))) for x in high * rng.uniform(0.9, 1.1, 2)]
+        for k, (x, (low_next, high_next)) in enumerate(tests):
+            feasible = split_passes._feasible(rows, delta, x, low_next, high_next, *stages.alpha_range, work)
+            sure = split_passes._surely_infeasible(rows, delta, x, low_next, high_next, *stages.alpha_range, work,
+                                                   split_passes._ABOVE if k == 0 else split_passes._BELOW)
+            assert not (sure and feasible), (i, k, x)
+            if k == 0 and not feasible:
+                above, refused = above + 1, refused + sure
+    assert above >= 30 and refused >= 0.8 * above, (refused, above)
