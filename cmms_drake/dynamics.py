@@ -104,6 +104,45 @@ def jacobian_transpose(c, wrenches):
                           axis=-1)
 
 
+def split_torque_ratios(c, index, sdot, sddot, shares, internal, limits):
+    """max_j |tau_j| / limit_j of eq. (5) with the split wrenches F_i = alpha_i P + eps_i (eq. 29),
+    and its joint, at M samples of the points of a :class:`CoefficientSeries` ``c``: sample k at
+    point index[k] (M,), moving at sdot (1/s) and sddot (1/s^2) (M,), arm i carrying shares[k, i]
+    (M, K) of P and eps_i = internal[i] (K, 6); limits (n,), N m. Each (M,). One compiled pass
+    over the samples (:func:`arm_torques` of :func:`required_wrench` makes a dozen arrays of the
+    samples' wrenches and torques first)."""
+    arrays = [np.ascontiguousarray(x, dtype=float) for x in (c.a, c.b, c.g, c.H, c.c_v, c.c_g, sdot, sddot, shares,
+                                                             internal, limits)]
+    J = tuple(np.ascontiguousarray(J_i, dtype=float) for J_i in c.J)
+    starts = np.array([part.start for part in c.slices], dtype=np.int64)
+    return _split_torque_ratios(*arrays[:6], J, starts, np.ascontiguousarray(index, dtype=np.int64), *arrays[6:])
+
+
+@njit(cache=True, error_model="numpy")
+def _split_torque_ratios(a, b, g, H, c_v, c_g, J, starts, index, sdot, sddot, shares, internal, limits):
+    """:func:`split_torque_ratios` over the series' arrays (J each arm's (m, 6, n_i), its joints
+    from starts[i]): tau = a u + b x + g + sum_i J_i^T F_i in the order of :func:`arm_torques`."""
+    M = sdot.size
+    ratios, joints, P = np.empty(M), np.zeros(M, dtype=np.int64), np.empty(6)
+    for k in range(M):
+        p, u, x = index[k], sddot[k], sdot[k] * sdot[k]
+        for f in range(6):
+            P[f] = H[p, f] * u + c_v[p, f] * x + c_g[p, f]
+        ratios[k] = -1.0
+        for i in range(len(J)):
+            J_i = J[i]
+            for j in range(J_i.shape[2]):
+                column = starts[i] + j
+                transposed = 0.0
+                for f in range(6):
+                    transposed += J_i[p, f, j] * (shares[k, i] * P[f] + internal[i, f])
+                tau = a[p, column] * u + b[p, column] * x + g[p, column] + transposed
+                ratio = abs(tau) / limits[column]
+                if ratio > ratios[k] or (ratio != ratio and ratios[k] == ratios[k]):  # (NaN: as np.argmax)
+                    ratios[k], joints[k] = ratio, column
+    return ratios, joints
+
+
 def _check_overflow(series):
     """Refuse a :class:`CoefficientSeries` whose terms are not finite: a path whose derivatives
     are far beyond any motion (eq. (5)-(6) square the joint rates), which would read as an

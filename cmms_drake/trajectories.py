@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 from pydrake.trajectories import PiecewisePolynomial
 
-from cmms_drake.dynamics import CoefficientSeries
+from cmms_drake.dynamics import CoefficientSeries, split_torque_ratios
 from cmms_drake.errors import CmmsError, check_finite, plain
 from cmms_drake.kinematic_limits import kinematic_ratios
 from cmms_drake.least_internal import least_internal_wrenches
@@ -228,9 +228,8 @@ class Plan:
         points and the point of each sample, (m,); sdot, u and stage, each (m,)); LPP: the least
         over the admissible wrenches, inf where none exist."""
         if self.load_shares is not None:
-            excess = np.abs(self._split_torques(unique.take(index), sdot, u, stage)) / self.problem.torque_limits
-            joints = np.argmax(excess, axis=1)
-            return excess[np.arange(sdot.size), joints], joints
+            return split_torque_ratios(unique, index, sdot, u, self.load_shares[stage], self.problem.internal_wrench,
+                                       self.problem.torque_limits)
         found = self.problem.lpp_torque_ratios(unique, index, sdot ** 2, u)
         if found is not None:
             return found[0], np.maximum(found[1], 0)
@@ -243,10 +242,6 @@ class Plan:
                 joints[k] = np.argmax(excess)
                 ratios[k] = excess[joints[k]]
         return ratios, joints
-
-    def _split_torques(self, coefficients, sdot, u, stage):
-        """tau of eq. (5) with F_i = alpha_i P + eps_i (eq. 29) at m samples: shape (m, n), N m."""
-        return coefficients.arm_torques(sdot, u, self._split_wrenches(coefficients.required_wrench(sdot, u), stage))
 
     def _split_wrenches(self, P, stage):
         """F_i = alpha_i P + eps_i (eq. 29) for P (6,) in ``stage``, (K, 6), or P (m, 6) in the

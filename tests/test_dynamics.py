@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from pydrake.multibody.tree import MultibodyForces
 
-from cmms_drake import CmmsError, CmmsProblem, build_plant, paper_scenario
+from cmms_drake import CmmsError, CmmsProblem, build_plant, paper_scenario, three_planar_arms
+from cmms_drake.dynamics import split_torque_ratios
 from paths import TurningArc
 
 
@@ -185,3 +186,30 @@ def test_motions_and_states_set_the_plant_as_set_motion_does():
     for bad in (dict(q=c.q[:2]), dict(R=2.0 * R[0]), dict(p="x"), dict(v=np.full(v.shape[1], np.inf))):
         with pytest.raises(CmmsError, match=next(iter(bad))):
             dynamics.set_state(many, **{**good, **bad})
+
+
+@pytest.mark.parametrize("system", ["5.1", "three arms"])
+def test_split_torque_ratios_are_those_of_the_split_torques(system):
+    """The compiled pass over the samples gives max_j |tau_j| / limit_j of arm_torques with the
+    wrenches alpha_i P + eps_i (eq. 29) and its joint (the first of equal ones, as np.argmax):
+    samples at repeated points, two and three arms, an unbounded joint (ratio 0)."""
+    scenario = paper_scenario("5.1") if system == "5.1" else three_planar_arms()
+    problem = CmmsProblem(scenario)
+    rng = np.random.default_rng(4)
+    c = problem.dynamics.evaluate_many(np.linspace(0.0, 1.0, 7))
+    index = rng.integers(0, 7, 40)
+    K, n = problem.system.num_arms, problem.dynamics.num_joints
+    sdot, u = rng.uniform(0.0, 3.0, 40), rng.uniform(-5.0, 5.0, 40)
+    shares, internal = rng.dirichlet(np.ones(K), 40), rng.normal(size=(K, 6))
+    limits = rng.uniform(20.0, 80.0, n)
+    limits[1] = np.inf
+    taken = c.take(index)
+    tau = taken.arm_torques(sdot, u, shares[:, :, None] * taken.required_wrench(sdot, u)[:, None, :] + internal)
+    expected = np.abs(tau) / limits
+    ratios, joints = split_torque_ratios(c, index, sdot, u, shares, internal, limits)
+    np.testing.assert_allclose(ratios, expected.max(axis=1), rtol=1e-14, atol=0.0)
+    np.testing.assert_array_equal(joints, expected.argmax(axis=1))
+    assert not np.any(joints == 1)
+    ties = split_torque_ratios(c, index[:3], np.zeros(3), np.zeros(3), shares[:3], np.zeros((K, 6)), np.full(n, np.inf))
+    np.testing.assert_array_equal(ties[0], 0.0)
+    np.testing.assert_array_equal(ties[1], 0)
