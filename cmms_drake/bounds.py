@@ -151,7 +151,7 @@ class CmmsProblem:
                             f"got {plain(index)}")
         if coefficients.made((self, "lpp circuits")):
             found = self.lpp_circuits(coefficients)
-            return None if found is None else circuits.torque_ratios(*circuits.take(*found, index), x, u)
+            return None if found is None else circuits.torque_ratios(*found, x, u, index)
         rows = self.lpp_rows(coefficients)
         return None if rows is None else circuits.torque_ratios_at(circuits.take_rows(rows, index), x, u)
 

@@ -381,17 +381,9 @@ def _circuit_ratios(minors, index, support, scale, offset, u_coef, x_coef, lower
     return ratio, best
 
 
-def take(rows, found, index):
-    """The :class:`SlabRows` and :class:`Circuits` of m points at the points ``index`` (k,)
-    (repeats allowed; ``index`` 0 .. m - 1 in order gives them as they are, uncopied)."""
-    if _in_order(index, found.complete.size):
-        return rows, found
-    return take_rows(rows, index), found._replace(**{name: getattr(found, name)[index] for name in (
-        "complete", "offset", "u_coef", "x_coef", "per_ratio", "low", "high", "minors", "scale")})
-
-
 def take_rows(rows, index):
-    """The :class:`SlabRows` of m points at the points ``index`` (k,) (as :func:`take`)."""
+    """The :class:`SlabRows` of m points at the points ``index`` (k,) (repeats allowed; ``index``
+    0 .. m - 1 in order gives them as they are, uncopied)."""
     if _in_order(index, rows.offset.shape[0]):
         return rows
     return rows._replace(**{name: getattr(rows, name)[index] for name in ("offset", "u_coef", "x_coef", "G")})
@@ -518,8 +510,8 @@ def _within(values, low, high):
     return held
 
 
-def torque_ratios(rows, found, x, u):
-    """The least max_j |tau_j| / tau_j^+ over the admissible wrenches at m motion samples.
+def torque_ratios(rows, found, x, u, points=None):
+    """The least max_j |tau_j| / tau_j^+ over the admissible wrenches at k motion samples.
 
     The LP of :class:`~cmms_drake.lpp.TorqueRatioProgram` in closed form: with the torque rows
     scaled by the ratio rho, each circuit bounds rho from below, (|v - centre| - half) / T, where
@@ -528,17 +520,32 @@ def torque_ratios(rows, found, x, u):
     must hold exactly, else no wrenches exist (inf).
 
     Args:
-        rows, found: :class:`SlabRows` and :class:`Circuits` at the m samples.
-        x, u: sdot^2 and sddot of each sample, shape (m,), 1/s^2.
+        rows, found: :class:`SlabRows` and :class:`Circuits` at m points.
+        x, u: sdot^2 and sddot of each sample, shape (k,), 1/s^2.
+        points: the point of each sample, whole numbers (k,) in [0, m) (default: sample j at
+            point j, k = m); the circuits are read there in place, not copied per sample.
 
     Returns:
-        ratio (m,) and the joint (m,) of a torque row at its bound at the optimum (-1 if none).
+        ratio (k,) and the joint (k,) of a torque row at its bound at the optimum (-1 if none).
     """
-    x, u = _motions(x, u, found.offset.shape[0])
-    ratio, best = _least_ratios(found, x, u)
+    m = found.offset.shape[0]
+    points = np.arange(m) if points is None else _points(points, m)
+    x, u = _motions(x, u, points.size)
+    ratio, best = _least_ratios(found, x, u, points)
     if best is None:
         return ratio, np.full(x.size, -1)
-    return ratio, _bound_joints(found.minors, found.index, found.support, found.scale, rows.torque, rows.upper, best)
+    return ratio, _bound_joints(found.minors, found.index, found.support, found.scale, rows.torque, rows.upper, best,
+                                points)
+
+
+def _points(points, m):
+    """``points`` as an int64 array (k,) of whole numbers in [0, m), or the package's error (the
+    compiled ratios check no bounds)."""
+    values = np.asarray(points)
+    if values.ndim != 1 or values.dtype.kind not in "iu" or (values.size and not (
+            0 <= values.min() and values.max() < m)):
+        raise CmmsError(f"points must be whole numbers in [0, {m}), one a sample, got {plain(points)}")
+    return np.ascontiguousarray(values, dtype=np.int64)
 
 
 def torque_ratios_at(rows, x, u):
@@ -559,19 +566,19 @@ def torque_ratios_at(rows, x, u):
     if support.shape[0] == 0:
         return np.zeros(m), np.full(m, -1)
     ratio, best = _circuit_ratios(minors, index, support, *by_row, rows.lower, rows.upper, rows.torque, x, u)
-    return ratio, _bound_joints(minors.T, index, support, scale, rows.torque, rows.upper, best)
+    return ratio, _bound_joints(minors.T, index, support, scale, rows.torque, rows.upper, best, np.arange(m))
 
 
 @njit(cache=True)
-def _bound_joints(minors, index, support, scale, torque, upper, best):
-    """The joint (m,) whose torque row weighs most, |lambda_j| tau_j^+, in the circuit ``best``
-    (m,) of each point (-1 if none does, or a weight is NaN): lambda as :meth:`Circuits.weights`
-    makes it from the minors (m, T_r), in its order of operations."""
-    m, size = best.size, index.shape[1]
-    joints = np.full(m, -1)
+def _bound_joints(minors, index, support, scale, torque, upper, best, points):
+    """The joint (k,) whose torque row weighs most, |lambda_j| tau_j^+, in the circuit ``best``
+    (k,) of each sample at its point ``points`` (k,) (-1 if none does, or a weight is NaN): lambda
+    as :meth:`Circuits.weights` makes it from the minors (m, T_r), in its order of operations."""
+    samples, size = best.size, index.shape[1]
+    joints = np.full(samples, -1)
     values = np.empty(size)
-    for point in range(m):
-        c, largest = best[point], 0.0
+    for sample in range(samples):
+        c, largest, point = best[sample], 0.0, points[sample]
         for k in range(size):
             values[k] = (1.0 if k % 2 == 0 else -1.0) * minors[point, index[c, k]]
             largest = max(largest, abs(values[k]))
@@ -586,7 +593,7 @@ def _bound_joints(minors, index, support, scale, torque, upper, best):
             if weight > heaviest:
                 heaviest, chosen = weight, k
         if chosen >= 0:
-            joints[point] = torque[support[c, chosen]]
+            joints[sample] = torque[support[c, chosen]]
     return joints
 
 
@@ -606,13 +613,13 @@ def _motions(x, u, m):
     return arrays
 
 
-def _least_ratios(found, x, u):
-    """The least ratio at each of m samples (:func:`torque_ratios`) and the circuit that bounds
-    it there (m,; None if there are no circuits)."""
+def _least_ratios(found, x, u, points):
+    """The least ratio at each of k samples at their points ``points`` (:func:`torque_ratios`)
+    and the circuit that bounds it there (k,; None if there are no circuits)."""
     if found.offset.shape[1] == 0:
         return np.zeros(x.size), None
     return _ratios(*(np.ascontiguousarray(values) for values in (
-        found.offset, found.u_coef, found.x_coef, found.per_ratio, found.low, found.high)), x, u)
+        found.offset, found.u_coef, found.x_coef, found.per_ratio, found.low, found.high)), x, u, points)
 
 
 @njit(cache=True)
@@ -626,19 +633,20 @@ def _outside(value, low, high):
 
 
 @njit(cache=True)
-def _ratios(offset, u_coef, x_coef, per_ratio, low, high, x, u):
-    """:func:`_least_ratios` over circuits' sums (m, C >= 1): each circuit's rho (:func:`_rho`);
-    the largest (the first of equals) and its circuit, rho at least 0."""
-    m, C = offset.shape
-    ratio, best = np.empty(m), np.empty(m, dtype=np.int64)
-    for point in range(m):
-        largest, chosen = -np.inf, 0
+def _ratios(offset, u_coef, x_coef, per_ratio, low, high, x, u, points):
+    """:func:`_least_ratios` over circuits' sums (m, C >= 1) at k samples: each circuit's rho
+    (:func:`_rho`) at the sample's point; the largest (the first of equals) and its circuit, rho
+    at least 0."""
+    C = offset.shape[1]
+    ratio, best = np.empty(points.size), np.empty(points.size, dtype=np.int64)
+    for sample in range(points.size):
+        point, largest, chosen = points[sample], -np.inf, 0
         for c in range(C):
             rho = _rho(offset[point, c], u_coef[point, c], x_coef[point, c], per_ratio[point, c], low[point, c],
-                       high[point, c], x[point], u[point])
+                       high[point, c], x[sample], u[sample])
             if rho > largest:
                 largest, chosen = rho, c
-        ratio[point], best[point] = max(largest, 0.0), chosen
+        ratio[sample], best[sample] = max(largest, 0.0), chosen
     return ratio, best
 
 

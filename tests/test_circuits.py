@@ -149,7 +149,7 @@ def test_torque_ratios_equal_the_lp(problem):
 def test_torque_ratios_at_their_own_points_equal_those_of_the_circuits(problem):
     """torque_ratios_at (the checks' route: no Circuits kept) gives the ratios and joints of
     torque_ratios over the same points' circuits, bit for bit, at each point once and at
-    samples that share points; and refuses rank-deficient rows."""
+    samples that share points (read in place there); and refuses rank-deficient rows."""
     rng = np.random.default_rng(5)
     s = np.sort(rng.uniform(0.0, 1.0, 30))
     x, u = rng.uniform(0.0, 60.0, 45), rng.uniform(-150.0, 150.0, 45)
@@ -157,8 +157,7 @@ def test_torque_ratios_at_their_own_points_equal_those_of_the_circuits(problem):
         fresh = problem.dynamics.evaluate_many(s)  # (a series whose circuits are not made yet)
         at = problem.lpp_torque_ratios(fresh, index, x[:index.size], u[:index.size])
         assert not fresh.made((problem, "lpp circuits"))
-        ratios, joints = circuits.torque_ratios(*circuits.take(*problem.lpp_circuits(fresh), index), x[:index.size],
-                                                u[:index.size])
+        ratios, joints = circuits.torque_ratios(*problem.lpp_circuits(fresh), x[:index.size], u[:index.size], index)
         np.testing.assert_array_equal(at[0], ratios)
         np.testing.assert_array_equal(at[1], joints)
         again = problem.lpp_torque_ratios(fresh, index, x[:index.size], u[:index.size])  # (now from the circuits)
@@ -183,6 +182,11 @@ def test_torque_ratios_refuse_samples_that_are_not_their_points(problem):
         circuits.torque_ratios_at(problem.lpp_rows(coefficients), x, "fast")
     with pytest.raises(CmmsError, match="x must be 5 numbers"):
         circuits.torque_ratios(*problem.lpp_circuits(coefficients), x[:3], u)
+    for bad in (np.array([0, 5]), np.array([-1, 0]), np.array([0.5, 1.0])):
+        with pytest.raises(CmmsError, match="points must be whole numbers in"):
+            circuits.torque_ratios(*problem.lpp_circuits(coefficients), x[:2], u[:2], bad)
+    with pytest.raises(CmmsError, match="x must be 3 numbers"):
+        circuits.torque_ratios(*problem.lpp_circuits(coefficients), x[:2], u[:2], np.array([0, 4, 4]))
 
 
 def _existence_as_the_lp_finds(problem, seed, x_max, u_max):
