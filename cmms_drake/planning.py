@@ -9,12 +9,13 @@ import time
 
 import numpy as np
 
-from cmms_drake import old, simplex
+from cmms_drake import simplex, split_passes
 from cmms_drake.bounds import METHODS, CmmsProblem, check_alpha, cmms_problem
 from cmms_drake.system import as_system
 from cmms_drake.dynamics import check_speed
 from cmms_drake.errors import (CmmsError, DiscretizationError, InfeasibleError, SwitchingError, check_count,
                                plain)
+from cmms_drake.kinematic_limits import kinematic_rows
 from cmms_drake.reachability import reachability
 from cmms_drake.stages import MAX_X, LppStage, SimplexStage, SplitStages, polygon_stages
 from cmms_drake.switching import switching_integration
@@ -70,12 +71,9 @@ def build_stages(problem, method, gridpoints, discretization="interpolation", al
             rows = [simplex.stacked(rows[i], simplex.sheared(rows[i + 1], deltas[i])) for i in range(N)] + rows[N:]
         return [SimplexStage(rows[i], deltas[i]) for i in range(N + 1)]
     line, alpha_range = problem.share_line(method, alpha)
-    rows = problem.split_rows(coefficients, line)  # each part (N + 1, rows)
-    staged = rows
-    if interpolation:  # stage i < N also holds gridpoint i + 1's rows, sheared
-        staged = old.stacked(old.StageRows(*(part[:-1] for part in rows)),
-                             old.sheared(old.StageRows(*(part[1:] for part in rows)), deltas[:-1, None]))
-    return SplitStages(old.StageRows(*(part[:N] for part in staged)), rows, deltas, alpha_range)
+    kinematic = kinematic_rows(coefficients, problem.kinematic_limits) if problem.kinematic_limits.bounded else None
+    return SplitStages(*split_passes.stage_arrays(coefficients, problem.internal_wrench, problem.torque_limits, line,
+                                                  deltas, interpolation, kinematic), deltas, alpha_range)
 
 
 def plan(scenario, method="lpp", integrator="reachability", num_gridpoints=100, **options):

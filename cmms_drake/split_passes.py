@@ -14,7 +14,8 @@ by :mod:`cmms_drake.switching_kernels`) and :func:`splits_at` what
 
 A stage is its rows (8, n): a0, a1, p0, p1, q0, q1, lower, upper of
 :class:`~cmms_drake.old.StageRows`, stages of fewer rows padded with free rows (all
-coefficients 0, limits -inf and inf), which every kernel passes over. Each pass makes one
+coefficients 0, limits -inf and inf), which every kernel passes over; :func:`stage_arrays` makes
+them from the coefficients at the gridpoints. Each pass makes one
 :func:`~cmms_drake.old_kernels.workspace` that all its searches use in turn (``work``).
 """
 
@@ -37,6 +38,77 @@ _LOWER_FACE, _UPPER_FACE, _TOWARD, _ALONE, _ABOVE, _BELOW = 0, 1, 2, 3, 4, 5
 #: speed must lie above the sddot interval toward the next controllable set (or the largest
 #: below it) for :func:`_surely_infeasible` to refuse the speed without the full test.
 _CLEAR = 4.0 * FEASIBILITY_TOLERANCE
+
+
+def stage_arrays(coefficients, internal_wrenches, torque_limits, shares, deltas, interpolation, extra=None):
+    """The stage array these passes take, and each gridpoint's own rows, from the coefficients
+    at the N + 1 gridpoints (a :class:`~cmms_drake.dynamics.CoefficientSeries`), in one compiled
+    pass: what :func:`~cmms_drake.old.stage_rows` (eq. 21: arm i carries share_i(alpha) P + eps_i)
+    with the rows ``extra`` stacked after them (:func:`~cmms_drake.old.stacked`; the joints'
+    velocity and acceleration rows, a StageRows of (N + 1, e) arrays, or None) gives, in its
+    order of operations, each stage i < N holding gridpoint i + 1's rows too, sheared
+    (:func:`~cmms_drake.old.sheared`), where ``interpolation``; the last stage padded with free rows.
+
+    Args:
+        internal_wrenches: eps_i (K, 6); torque_limits (n,), N m; shares: the
+            :class:`~cmms_drake.old.ShareLine`; deltas: s_{i+1} - s_i (N + 1,), 0 last.
+
+    Returns:
+        (stage array (N + 1, 8, w), gridpoint rows (N + 1, 8, n + e)).
+    """
+    c = coefficients
+    arrays = [np.ascontiguousarray(x, dtype=float) for x in (c.a, c.b, c.g, c.H, c.c_v, c.c_g, internal_wrenches,
+                                                             shares.base, shares.direction, torque_limits)]
+    J = tuple(np.ascontiguousarray(J_i, dtype=float) for J_i in c.J)
+    starts = np.array([part.start for part in c.slices], dtype=np.int64)
+    m, n = arrays[0].shape
+    extra_rows = np.zeros((m, 8, 0)) if extra is None else np.ascontiguousarray(np.stack(extra, axis=1), dtype=float)
+    grid = np.empty((m, 8, n + extra_rows.shape[2]))
+    _torque_rows(*arrays, J, starts, grid)
+    grid[:, :, n:] = extra_rows
+    return _stage_array(grid, np.asarray(deltas, dtype=float), bool(interpolation)), grid
+
+
+@njit(cache=True, error_model="numpy")
+def _torque_rows(a, b, g, H, c_v, c_g, eps, base, direction, limits, J, starts, out):
+    """out[:, :, :n] = the rows a0, a1, p0, p1, q0, q1, lower, upper of eq. (21) at each point
+    (:func:`~cmms_drake.old.stage_rows`: J_i^T H, J_i^T c_v, J_i^T c_g and J_i^T eps_i summed as
+    its einsums)."""
+    for p in range(a.shape[0]):
+        for i in range(len(J)):
+            J_i = J[i]
+            for j in range(J_i.shape[2]):
+                col = starts[i] + j
+                inertial, velocity, gravity, internal = 0.0, 0.0, 0.0, 0.0
+                for f in range(6):
+                    inertial += J_i[p, f, j] * H[p, f]
+                    velocity += J_i[p, f, j] * c_v[p, f]
+                    gravity += J_i[p, f, j] * c_g[p, f]
+                    internal += J_i[p, f, j] * eps[i, f]
+                out[p, 0, col], out[p, 1, col] = a[p, col] + base[i] * inertial, direction[i] * inertial
+                out[p, 2, col], out[p, 3, col] = b[p, col] + base[i] * velocity, direction[i] * velocity
+                out[p, 4, col] = g[p, col] + internal + base[i] * gravity
+                out[p, 5, col] = direction[i] * gravity
+                out[p, 6, col], out[p, 7, col] = -limits[col], limits[col]
+
+
+@njit(cache=True, error_model="numpy")
+def _stage_array(grid, deltas, interpolation):
+    """The stages (N + 1, 8, w) of gridpoint rows (N + 1, 8, r): stage i < N its gridpoint's rows,
+    then (``interpolation``) gridpoint i + 1's with a0 + 2 delta_i p0 and a1 + 2 delta_i p1; the
+    last its own, then free rows (all coefficients 0, limits -inf and inf)."""
+    points, _, r = grid.shape
+    width = 2 * r if interpolation and points > 1 else r
+    stages = np.zeros((points, 8, width))
+    stages[:, 6, :], stages[:, 7, :] = -np.inf, np.inf
+    stages[:, :, :r] = grid
+    if width > r:
+        for i in range(points - 1):
+            stages[i, :, r:] = grid[i + 1]
+            for k in range(r):
+                stages[i, 0, r + k] = grid[i + 1, 0, k] + 2.0 * deltas[i] * grid[i + 1, 2, k]
+                stages[i, 1, r + k] = grid[i + 1, 1, k] + 2.0 * deltas[i] * grid[i + 1, 3, k]
+    return stages
 
 
 @njit(cache=True, error_model="numpy")

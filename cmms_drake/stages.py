@@ -229,8 +229,9 @@ class SplitStages(_StageSequence):
     compiled).
 
     Args:
-        staged: the rows of stages 0 .. N - 1, a :class:`~cmms_drake.old.StageRows` of (N, n) arrays.
-        last: the rows of the last gridpoint, a StageRows of (N + 1, n') arrays (row N is used).
+        rows: the stage array (N + 1, 8, w) of :func:`~cmms_drake.split_passes.stage_arrays`:
+            each stage's rows, the last padded with free rows.
+        grid: each gridpoint's own rows (N + 1, 8, r) (the last stage's, unpadded).
         deltas: s_{i+1} - s_i, shape (N + 1,) (0 last).
         alpha_range: (low, high) of the load share of arm 1.
     """
@@ -238,20 +239,14 @@ class SplitStages(_StageSequence):
     #: sdot^2 the MVC search tries for a first admissible speed (:meth:`SplitStage._some_feasible_x`).
     LADDER = np.geomspace(1e-4, MAX_X, 97)
 
-    def __init__(self, staged, last, deltas, alpha_range):
+    def __init__(self, rows, grid, deltas, alpha_range):
         self.deltas, self.alpha_range = np.asarray(deltas, dtype=float), tuple(float(a) for a in alpha_range)
-        N = self.deltas.size - 1
-        super().__init__(N + 1)
-        self._staged, self._last = staged, last
-        width = max(staged.a0.shape[1], last.a0.shape[1])
-        free = np.array([0.0] * 6 + [-np.inf, np.inf])[:, None]  # a row every kernel passes over
-        self.rows = np.tile(free, (N + 1, 1, width))
-        self.rows[:N, :, :staged.a0.shape[1]] = np.stack(staged, axis=1)
-        self.rows[N, :, :last.a0.shape[1]] = np.stack([part[N] for part in last])
+        super().__init__(self.deltas.size)
+        self.rows, self._grid = rows, grid
 
     def _stage(self, i):
-        rows = self._staged if i < len(self) - 1 else self._last
-        return SplitStage(old.StageRows(*(part[i] for part in rows)), self.deltas[i], self.alpha_range)
+        rows = self.rows[i] if i < len(self) - 1 else self._grid[i]
+        return SplitStage(old.StageRows(*rows), self.deltas[i], self.alpha_range)
 
     def backward_pass(self, x_end):
         """K (N + 1, 2) and the stage where the pass ends (-1: none), as

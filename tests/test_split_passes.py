@@ -5,7 +5,9 @@ start from the last search's curves (old_kernels.hinted), so they agree to round
 import numpy as np
 import pytest
 
-from cmms_drake import CmmsProblem, old_kernels, paper_scenario, split_passes
+from cmms_drake import CmmsProblem, old, old_kernels, paper_scenario, split_passes, three_planar_arms
+from cmms_drake.kinematic_limits import kinematic_rows
+from cmms_drake.old import TWO_ARMS, fixed_shares
 from cmms_drake.errors import CmmsError, InfeasibleError
 from cmms_drake.planning import build_stages
 from cmms_drake.reachability import reachability
@@ -125,3 +127,35 @@ def test_a_speed_refused_without_the_full_test_is_infeasible(problem):
             if k == 0 and not feasible:
                 above, refused = above + 1, refused + sure
     assert above >= 30 and refused >= 0.8 * above, (refused, above)
+
+
+@pytest.mark.parametrize("interpolation", [True, False])
+@pytest.mark.parametrize("system", ["5.1 joint limits", "three arms"])
+def test_stage_arrays_are_the_stage_rows_stacked_and_sheared(system, interpolation):
+    """stage_arrays (one compiled pass) gives, bit for bit, old.stage_rows with the joints' rows
+    stacked after them, each stage holding the next gridpoint's rows sheared (interpolation),
+    the last padded with free rows: OLD's share line of two arms and a fixed split of three."""
+    if system == "three arms":
+        problem = CmmsProblem(three_planar_arms())
+        line = fixed_shares(problem.shares((0.2, 0.3, 0.5)))
+    else:
+        problem = CmmsProblem(paper_scenario("5.1", **SYSTEMS[system]))
+        line = TWO_ARMS
+    grid = np.linspace(0.0, 1.0, 12)
+    deltas = np.append(np.diff(grid), 0.0)
+    c = problem.dynamics.evaluate_many(grid)
+    rows = problem.split_rows(c, line)  # (numpy: old.stage_rows, the joints' rows stacked)
+    kinematic = kinematic_rows(c, problem.kinematic_limits) if problem.kinematic_limits.bounded else None
+    stages, own = split_passes.stage_arrays(c, problem.internal_wrench, problem.torque_limits, line, deltas,
+                                            interpolation, kinematic)
+    np.testing.assert_array_equal(own, np.stack(rows, axis=1))
+    staged = rows
+    if interpolation:
+        staged = old.stacked(old.StageRows(*(part[:-1] for part in rows)),
+                             old.sheared(old.StageRows(*(part[1:] for part in rows)), deltas[:-1, None]))
+    np.testing.assert_array_equal(stages[:-1], np.stack([part[:11] for part in staged], axis=1))
+    width = own.shape[2]
+    np.testing.assert_array_equal(stages[-1, :, :width], own[-1])
+    free = stages[-1, :, width:]
+    assert np.all(free[:6] == 0.0) and np.all(free[6] == -np.inf) and np.all(free[7] == np.inf)
+    assert stages.shape[2] == (2 * width if interpolation else width)
