@@ -386,6 +386,12 @@ class PathDynamics:
                 known = self._memo[s.tobytes()] = self._evaluate_many(s)
             return known
 
+    def remembered_series(self, s):
+        """The series :meth:`evaluate_many` gave for the points ``s`` (m,) themselves within
+        :meth:`remembered` (with what was derived from it, as a problem's circuits there), else None."""
+        with self.lock:
+            return None if self._memo is None else self._memo.get(np.asarray(s, dtype=float).tobytes())
+
     def evaluate_ahead(self, s):
         """Evaluate the coefficients at the values of ``s`` (m,) in one call, for the later
         :meth:`evaluate_many` of any of them within :meth:`remembered` (one call costs much less

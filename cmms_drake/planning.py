@@ -27,9 +27,22 @@ DISCRETIZATIONS = ("collocation", "interpolation")
 #: holds the limits at both ends of a stage, so its middle bulges most (within a stage sdot^2 is
 #: linear in s, so the torques are a function of s alone); collocation holds them at its start,
 #: so its end drifts most; the switching integrator's Heun steps average the bounds of both
-#: ends, so neither end is held exactly.
+#: ends, so neither end is held exactly: its stages are checked at both ends and the middle, the
+#: middle raised to the top of the parabola through the three (:func:`_peaks`), which a peak
+#: next to an end needs (the second look :func:`_excess_between` gives the middles of stages near
+#: the tolerance, which the other checks reach only then, is done for all stages at once: a call
+#: of the check costs more than its samples).
+_ENDS_AND_MIDDLE = (0.0, 0.5, 1.0)
 _CHECKED = {("reachability", "interpolation"): (0.5,), ("reachability", "collocation"): (1.0,),
-            ("switching", "collocation"): (0.0, 1.0)}
+            ("switching", "collocation"): _ENDS_AND_MIDDLE}
+
+
+def _checked_samples(result, fractions):
+    """:meth:`Plan.limit_ratios` of every stage at ``fractions`` along s (:data:`_CHECKED`); at a
+    stage's ends and middle, the middle raised to the peak between them (:func:`_peak_samples`)."""
+    if fractions == _ENDS_AND_MIDDLE:
+        return _peak_samples(result, np.arange(result.sddot.size), 2, "path")
+    return result.limit_ratios(fractions, along="path")
 
 
 def check_gridpoints(num_gridpoints=None, gridpoints=None):
@@ -195,13 +208,14 @@ def _plan(problem, method, integrator, gridpoints, discretization, alpha, x_star
         result = Plan(problem, method, integrator, profile, switching_points, steps, 0.0, alpha)
         if tolerance is None:
             break
-        excess = _Excess(*result.limit_ratios(_CHECKED[integrator, discretization], along="path"),
-                         problem.limits.names)
+        fractions = _CHECKED[integrator, discretization]
+        excess = _Excess(*_checked_samples(result, fractions), problem.limits.names)
         result.refinements = refinement
         result.torque_ratio, result.velocity_ratio, result.acceleration_ratio = excess.kind_ratios
         over = excess.stages_over(tolerance)
         if not over.size:
-            near = excess.stages_over(tolerance - max(NEAR_SHARE * tolerance, NEAR_BAND))
+            near = None if fractions == _ENDS_AND_MIDDLE else \
+                excess.stages_over(tolerance - max(NEAR_SHARE * tolerance, NEAR_BAND))
             between = _excess_between(result, near, problem.limits.names)
             if between is not None:
                 excess, over = between, between.stages_over(tolerance)
@@ -363,22 +377,24 @@ def _excess_between(result, near, names):
     look: the stages that bend (:func:`_bent_stages`) at :data:`DENSE_INTERVALS` samples a median
     stage duration, those of ``near`` (whose checked samples came near the tolerance:
     :data:`NEAR_SHARE`, :data:`NEAR_BAND`) at their ends and middle in s, the middle raised to
-    the parabola's top: a peak off the samples, as next to the end of a switching stage, which
-    plan() checks at both ends only; and, where joints have speed or acceleration limits, every
-    other stage's joint speeds and accelerations the same way (cheap, without the wrenches: a
+    the parabola's top: a peak off the samples, as next to the end of a stage; and, where joints
+    have speed or acceleration limits, every other stage's joint speeds and accelerations the same
+    way (cheap, without the wrenches: a
     profile that follows a speed limit's MVC meets it at both ends of a stage and passes it
-    between them, by 2% on a coarse grid)."""
+    between them, by 2% on a coarse grid). ``near`` None: the first check saw every stage so,
+    at its ends and middle (the switching integrator's), and only the bending stages need more."""
     bent, parts = _bent_stages(result), []
     if bent.size:
         durations = np.diff(result.times)
         counts = DENSE_INTERVALS * np.maximum(1, np.ceil(durations[bent] / np.median(durations))).astype(int)
         parts = [_peak_samples(result, bent[counts == count], count, "time") for count in np.unique(counts)]
+    if near is not None:
         near = np.setdiff1d(near, bent)
-    if near.size:
-        parts.append(_peak_samples(result, near, 2, "path"))
-    if result.problem.kinematic_limits.bounded:
-        rest = np.setdiff1d(np.arange(result.sddot.size), np.concatenate([bent, near]))
-        parts.append(_peak_samples(result, rest, 2, "path", torques=False))
+        if near.size:
+            parts.append(_peak_samples(result, near, 2, "path"))
+        if result.problem.kinematic_limits.bounded:
+            rest = np.setdiff1d(np.arange(result.sddot.size), np.concatenate([bent, near]))
+            parts.append(_peak_samples(result, rest, 2, "path", torques=False))
     return _Excess(*(np.concatenate(values) for values in zip(*parts)), names) if parts else None
 
 

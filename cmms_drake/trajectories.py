@@ -46,6 +46,15 @@ def _checked_fractions(fractions):
     return values
 
 
+def _points(s):
+    """(points, index): the distinct values of the samples s (M,) and each sample's among them,
+    as np.unique's (without its sort where s increases, as a plan's middles do; a stage's end is
+    the next one's start)."""
+    if s.size > 1 and np.all(s[1:] > s[:-1]):
+        return s, np.arange(s.size)
+    return np.unique(s, return_inverse=True)
+
+
 def stage_times(gridpoints, x):
     """Times t_i (N + 1,) at the gridpoints of a profile with sdot^2 = x (N + 1,)."""
     sdot = np.sqrt(np.maximum(x, 0.0))
@@ -208,20 +217,36 @@ class Plan:
         s, sdot, u, stage = self._path_samples(stage, fraction) if along == "path" else \
             self._stage_samples(stage, fraction)[1:]
         ratios, joints = np.zeros((s.size, 3)), np.zeros((s.size, 3), dtype=int)
-        if s.size > 1 and np.all(s[1:] > s[:-1]):  # (as np.unique's, without its sort: a plan's middles)
-            points, index = s, np.arange(s.size)
-        else:
-            points, index = np.unique(s, return_inverse=True)  # a stage's end is the next one's start
         if torques:
-            unique = self.problem.dynamics.evaluate_many(points)
-            ratios[:, 0], joints[:, 0] = self._torque_ratios(unique, index, sdot, u, stage)
+            ratios[:, 0], joints[:, 0] = self._sample_torque_ratios(s, sdot, u, stage)
         if self.problem.kinematic_limits.bounded:
             limits = self.problem.kinematic_limits
-            dq, ddq = (unique.dq, unique.ddq) if torques else self.problem.dynamics.joint_motion(points)[1:]
+            points, index = _points(s)
+            dq, ddq = self.problem.dynamics.joint_motion(points)[1:]
             for kind, excess in enumerate(kinematic_ratios(dq[index], ddq[index], sdot, u, limits), 1):
                 joints[:, kind] = np.argmax(excess, axis=1)
                 ratios[:, kind] = excess[np.arange(s.size), joints[:, kind]]
         return s, ratios, joints, stage
+
+    def _sample_torque_ratios(self, s, sdot, u, stage):
+        """:meth:`_torque_ratios` at samples s (M,): those at gridpoints from the coefficients the
+        stages were built on where they are remembered (within plan(); LPP reads the circuits
+        the stages made there in place), the others from their points' own."""
+        grid = self.problem.dynamics.remembered_series(self.gridpoints)
+        at = np.minimum(np.searchsorted(self.gridpoints, s), self.gridpoints.size - 1)
+        at_grid = self.gridpoints[at] == s if grid is not None else np.zeros(s.size, dtype=bool)
+        if not at_grid.any():
+            points, index = _points(s)
+            return self._torque_ratios(self.problem.dynamics.evaluate_many(points), index, sdot, u, stage)
+        ratios, joints = np.empty(s.size), np.empty(s.size, dtype=int)
+        ratios[at_grid], joints[at_grid] = self._torque_ratios(grid, at[at_grid], sdot[at_grid], u[at_grid],
+                                                               stage[at_grid])
+        rest = ~at_grid
+        if rest.any():
+            points, index = _points(s[rest])
+            ratios[rest], joints[rest] = self._torque_ratios(self.problem.dynamics.evaluate_many(points), index,
+                                                             sdot[rest], u[rest], stage[rest])
+        return ratios, joints
 
     def _torque_ratios(self, unique, index, sdot, u, stage):
         """max_j |tau_j| / limit_j and its joint at m samples (the CoefficientSeries of their

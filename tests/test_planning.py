@@ -8,7 +8,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from cmms_drake import CmmsError, InfeasibleError, paper_scenario
 from cmms_drake.errors import check_count
-from cmms_drake.planning import plan
+from cmms_drake.planning import _bent_stages, _peak_samples, build_stages, plan
 from cmms_drake.trajectories import TORQUE_RESOLUTION
 from cmms_drake.verification import check_plan
 from conftest import plan_for, problem_for
@@ -238,3 +238,37 @@ def test_limit_ratios_of_no_samples_are_empty():
         s, ratios, joints, stage = result.limit_ratios(fractions, stages)
         assert s.shape == stage.shape == (0,) and ratios.shape == joints.shape == (0, 3)
     np.testing.assert_array_equal(result.limit_ratios(0.5)[1], result.limit_ratios([0.5])[1])
+
+
+@pytest.mark.parametrize("case, method", [("5.2", "lpp"), ("5.1", "old")])
+def test_samples_at_gridpoints_read_the_stages_coefficients(case, method):
+    """Within plan() (the dynamics remembering the stages' gridpoint coefficients, LPP's
+    circuits made there), the checked samples at gridpoints read those, the others their own
+    points': the same ratios and joints, bit for bit, as a plan's samples read afterwards."""
+    problem = problem_for(case)
+    grid = np.linspace(0.0, 1.0, 25)
+    result = plan(problem.scenario, method, "switching", gridpoints=grid, problem=problem)
+    afterwards = result.limit_ratios([0.0, 0.5, 1.0], along="path")
+    with problem.lock, problem.dynamics.remembered():
+        assert problem.dynamics.remembered_series(grid) is None
+        build_stages(problem, method, grid, "collocation")
+        series = problem.dynamics.remembered_series(grid)
+        assert series is not None and series.made((problem, "lpp circuits")) == (method == "lpp")
+        within = result.limit_ratios([0.0, 0.5, 1.0], along="path")
+    for a, b in zip(within, afterwards):
+        np.testing.assert_array_equal(a, b)
+    assert problem.dynamics.remembered_series(grid) is None
+
+
+def test_a_switching_plan_is_checked_at_every_stage_middle():
+    """The switching integrator's stages are checked at both ends and the middle, the middle
+    raised to the parabola's top, all of them at once: its torque ratio is the largest of those
+    (beside the denser samples of stages that bend)."""
+    for num_gridpoints in (30, 100):
+        result = plan_for("5.1", "old", "switching", num_gridpoints=num_gridpoints)
+        with result.problem.lock, result.problem.dynamics.remembered():
+            peaked = _peak_samples(result, np.arange(result.sddot.size), 2, "path")[1][:, 0].max()
+            bent = _bent_stages(result).size
+        _, middles, _, _ = result.limit_ratios([0.5], along="path")
+        assert peaked >= middles[:, 0].max()
+        assert result.torque_ratio >= peaked and (bent or result.torque_ratio == peaked)
