@@ -22,10 +22,12 @@ from cmms_drake.system import as_system, check_internal_bounds
 
 METHODS = ("lpp", "old", "fixed")
 
-#: Samples a pass of :meth:`CmmsProblem.wrenches_exist` takes at a time: each pass's arrays (the
-#: path's poses, frames and wrenches, 48 to 72 bytes a sample) stay below glibc's threshold for
-#: fresh pages from the system (128 kB), which thousands of samples at once pass each plan.
-_CHUNK = 1024
+#: Samples a pass of :meth:`CmmsProblem.wrenches_exist` takes at a time: a plan of 100
+#: gridpoints (about 1900 samples) in one pass, as each pass costs about 0.1 ms besides its
+#: samples; its arrays (the path's poses, frames and wrenches, 48 to 72 bytes a sample) stay
+#: within what glibc's heap keeps after a plan, where 8192 samples at once fault fresh pages in
+#: every plan (case 5.2, 7700 samples: 1.0 ms in passes of 4096, 1.5 in one pass, 1.2 in 1024).
+_CHUNK = 4096
 
 
 class AccelerationBounds(NamedTuple):
