@@ -93,14 +93,15 @@ class CmmsProblem:
     def compile_dynamics(self):
         """Compile the functions generated from Drake's symbolic plant for this problem's arms
         (their dynamics, and the kinematics a continuation IK follows) with numba now, instead of
-        on their first call in a plan. Compiling takes seconds (about 3.4 s for a UR5's terms and
-        kinematics, 0.5 s for the paper's arm, more for arms of skew axes and full inertias) the
-        first time on a machine for arms of one structure (masses and inertias included: they
-        are constants of the code), which share the compiled functions; numba keeps their code
-        in a cache directory (:mod:`~cmms_drake.generated_cache`, ``CMMS_DRAKE_CACHE_DIR``), from
-        which later processes load it in a fraction of a second. Plans equal those of the numpy
-        code to rounding (each compiled function is checked against it). Nothing to do where the
-        plant answers point by point."""
+        on their second call (:data:`~cmms_drake.symbolic_dynamics.COMPILED_FROM_CALL`).
+        Compiling takes seconds (about 3.4 s for a UR5's terms and kinematics, 0.5 s for the
+        paper's arm, more for arms of skew axes and full inertias) the first time on a machine
+        for arms of one structure (masses and inertias included: they are constants of the
+        code), which share the compiled functions; numba keeps their code in a cache directory
+        (:mod:`~cmms_drake.generated_cache`, ``CMMS_DRAKE_CACHE_DIR``), from which later
+        processes load it in a fraction of a second. Plans equal those of the numpy code to
+        rounding (each compiled function is checked against it). Nothing to do where the plant
+        answers point by point."""
         self.dynamics.compile_generated()
 
     def lpp(self, load_split=None, interpolation=False):

@@ -111,17 +111,17 @@ def split_torque_ratios(c, index, sdot, sddot, shares, internal, limits):
     (M, K) of P and eps_i = internal[i] (K, 6); limits (n,), N m. Each (M,). One compiled pass
     over the samples (:func:`arm_torques` of :func:`required_wrench` makes a dozen arrays of the
     samples' wrenches and torques first)."""
-    arrays = [np.ascontiguousarray(x, dtype=float) for x in (c.a, c.b, c.g, c.H, c.c_v, c.c_g, sdot, sddot, shares,
-                                                             internal, limits)]
-    J = tuple(np.ascontiguousarray(J_i, dtype=float) for J_i in c.J)
-    starts = np.array([part.start for part in c.slices], dtype=np.int64)
-    return _split_torque_ratios(*arrays[:6], J, starts, np.ascontiguousarray(index, dtype=np.int64), *arrays[6:])
+    arrays = [np.ascontiguousarray(x, dtype=float) for x in (
+        c.a, c.b, c.g, c.H, c.c_v, c.c_g, np.concatenate(c.J, axis=2), sdot, sddot, shares, internal, limits)]
+    arms = np.repeat(np.arange(len(c.J)), [J_i.shape[2] for J_i in c.J])
+    return _split_torque_ratios(*arrays, arms, np.ascontiguousarray(index, dtype=np.int64))
 
 
 @njit(cache=True, error_model="numpy")
-def _split_torque_ratios(a, b, g, H, c_v, c_g, J, starts, index, sdot, sddot, shares, internal, limits):
-    """:func:`split_torque_ratios` over the series' arrays (J each arm's (m, 6, n_i), its joints
-    from starts[i]): tau = a u + b x + g + sum_i J_i^T F_i in the order of :func:`arm_torques`."""
+def _split_torque_ratios(a, b, g, H, c_v, c_g, J, sdot, sddot, shares, internal, limits, arms, index):
+    """:func:`split_torque_ratios` over the series' arrays (J all arms' (m, 6, n) side by side,
+    the arm of each joint ``arms`` (n,)): tau = a u + b x + g + J_i^T F_i in the order of
+    :func:`arm_torques`."""
     M = sdot.size
     ratios, joints, P = np.empty(M), np.zeros(M, dtype=np.int64), np.empty(6)
     for k in range(M):
@@ -129,17 +129,14 @@ def _split_torque_ratios(a, b, g, H, c_v, c_g, J, starts, index, sdot, sddot, sh
         for f in range(6):
             P[f] = H[p, f] * u + c_v[p, f] * x + c_g[p, f]
         ratios[k] = -1.0
-        for i in range(len(J)):
-            J_i = J[i]
-            for j in range(J_i.shape[2]):
-                column = starts[i] + j
-                transposed = 0.0
-                for f in range(6):
-                    transposed += J_i[p, f, j] * (shares[k, i] * P[f] + internal[i, f])
-                tau = a[p, column] * u + b[p, column] * x + g[p, column] + transposed
-                ratio = abs(tau) / limits[column]
-                if ratio > ratios[k] or (ratio != ratio and ratios[k] == ratios[k]):  # (NaN: as np.argmax)
-                    ratios[k], joints[k] = ratio, column
+        for column in range(a.shape[1]):
+            i = arms[column]
+            transposed = 0.0
+            for f in range(6):
+                transposed += J[p, f, column] * (shares[k, i] * P[f] + internal[i, f])
+            ratio = abs(a[p, column] * u + b[p, column] * x + g[p, column] + transposed) / limits[column]
+            if ratio > ratios[k] or (ratio != ratio and ratios[k] == ratios[k]):  # (NaN: as np.argmax)
+                ratios[k], joints[k] = ratio, column
     return ratios, joints
 
 

@@ -57,58 +57,56 @@ def stage_arrays(coefficients, internal_wrenches, torque_limits, shares, deltas,
         (stage array (N + 1, 8, w), gridpoint rows (N + 1, 8, n + e)).
     """
     c = coefficients
-    arrays = [np.ascontiguousarray(x, dtype=float) for x in (c.a, c.b, c.g, c.H, c.c_v, c.c_g, internal_wrenches,
-                                                             shares.base, shares.direction, torque_limits)]
-    J = tuple(np.ascontiguousarray(J_i, dtype=float) for J_i in c.J)
-    starts = np.array([part.start for part in c.slices], dtype=np.int64)
-    m, n = arrays[0].shape
+    arrays = [np.ascontiguousarray(x, dtype=float) for x in (
+        c.a, c.b, c.g, c.H, c.c_v, c.c_g, np.concatenate(c.J, axis=2), internal_wrenches, shares.base,
+        shares.direction, torque_limits)]
+    arms = np.repeat(np.arange(len(c.J)), [J_i.shape[2] for J_i in c.J])
+    m = arrays[0].shape[0]
     extra_rows = np.zeros((m, 8, 0)) if extra is None else np.ascontiguousarray(np.stack(extra, axis=1), dtype=float)
-    grid = np.empty((m, 8, n + extra_rows.shape[2]))
-    _torque_rows(*arrays, J, starts, grid)
-    grid[:, :, n:] = extra_rows
-    return _stage_array(grid, np.asarray(deltas, dtype=float), bool(interpolation)), grid
+    return _stage_arrays(*arrays, arms, extra_rows, np.asarray(deltas, dtype=float), bool(interpolation))
 
 
 @njit(cache=True, error_model="numpy")
-def _torque_rows(a, b, g, H, c_v, c_g, eps, base, direction, limits, J, starts, out):
-    """out[:, :, :n] = the rows a0, a1, p0, p1, q0, q1, lower, upper of eq. (21) at each point
-    (:func:`~cmms_drake.old.stage_rows`: J_i^T H, J_i^T c_v, J_i^T c_g and J_i^T eps_i summed as
-    its einsums)."""
-    for p in range(a.shape[0]):
-        for i in range(len(J)):
-            J_i = J[i]
-            for j in range(J_i.shape[2]):
-                col = starts[i] + j
-                inertial, velocity, gravity, internal = 0.0, 0.0, 0.0, 0.0
-                for f in range(6):
-                    inertial += J_i[p, f, j] * H[p, f]
-                    velocity += J_i[p, f, j] * c_v[p, f]
-                    gravity += J_i[p, f, j] * c_g[p, f]
-                    internal += J_i[p, f, j] * eps[i, f]
-                out[p, 0, col], out[p, 1, col] = a[p, col] + base[i] * inertial, direction[i] * inertial
-                out[p, 2, col], out[p, 3, col] = b[p, col] + base[i] * velocity, direction[i] * velocity
-                out[p, 4, col] = g[p, col] + internal + base[i] * gravity
-                out[p, 5, col] = direction[i] * gravity
-                out[p, 6, col], out[p, 7, col] = -limits[col], limits[col]
-
-
-@njit(cache=True, error_model="numpy")
-def _stage_array(grid, deltas, interpolation):
-    """The stages (N + 1, 8, w) of gridpoint rows (N + 1, 8, r): stage i < N its gridpoint's rows,
-    then (``interpolation``) gridpoint i + 1's with a0 + 2 delta_i p0 and a1 + 2 delta_i p1; the
-    last its own, then free rows (all coefficients 0, limits -inf and inf)."""
-    points, _, r = grid.shape
+def _stage_arrays(a, b, g, H, c_v, c_g, J, eps, base, direction, limits, arms, extra, deltas, interpolation):
+    """:func:`stage_arrays` over the series' arrays (J all arms' (m, 6, n) side by side, the arm
+    of each joint ``arms`` (n,)): J_i^T H, J_i^T c_v, J_i^T c_g and J_i^T eps_i summed as
+    old.stage_rows' einsums. (Element by element: slices would compile numpy's broadcasting, a
+    second of a first plan.)"""
+    points, n, e = a.shape[0], a.shape[1], extra.shape[2]
+    r = n + e
+    grid = np.empty((points, 8, r))
+    for p in range(points):
+        for col in range(n):
+            i = arms[col]
+            inertial, velocity, gravity, internal = 0.0, 0.0, 0.0, 0.0
+            for f in range(6):
+                inertial += J[p, f, col] * H[p, f]
+                velocity += J[p, f, col] * c_v[p, f]
+                gravity += J[p, f, col] * c_g[p, f]
+                internal += J[p, f, col] * eps[i, f]
+            grid[p, 0, col], grid[p, 1, col] = a[p, col] + base[i] * inertial, direction[i] * inertial
+            grid[p, 2, col], grid[p, 3, col] = b[p, col] + base[i] * velocity, direction[i] * velocity
+            grid[p, 4, col] = g[p, col] + internal + base[i] * gravity
+            grid[p, 5, col] = direction[i] * gravity
+            grid[p, 6, col], grid[p, 7, col] = -limits[col], limits[col]
+        for k in range(e):
+            for field in range(8):
+                grid[p, field, n + k] = extra[p, field, k]
     width = 2 * r if interpolation and points > 1 else r
     stages = np.zeros((points, 8, width))
-    stages[:, 6, :], stages[:, 7, :] = -np.inf, np.inf
-    stages[:, :, :r] = grid
-    if width > r:
-        for i in range(points - 1):
-            stages[i, :, r:] = grid[i + 1]
-            for k in range(r):
-                stages[i, 0, r + k] = grid[i + 1, 0, k] + 2.0 * deltas[i] * grid[i + 1, 2, k]
-                stages[i, 1, r + k] = grid[i + 1, 1, k] + 2.0 * deltas[i] * grid[i + 1, 3, k]
-    return stages
+    for p in range(points):
+        for k in range(width):
+            if k < r:
+                for field in range(8):
+                    stages[p, field, k] = grid[p, field, k]
+            elif p == points - 1:
+                stages[p, 6, k], stages[p, 7, k] = -np.inf, np.inf
+            else:
+                for field in range(8):
+                    stages[p, field, k] = grid[p + 1, field, k - r]
+                stages[p, 0, k] = grid[p + 1, 0, k - r] + 2.0 * deltas[p] * grid[p + 1, 2, k - r]
+                stages[p, 1, k] = grid[p + 1, 1, k - r] + 2.0 * deltas[p] * grid[p + 1, 3, k - r]
+    return stages, grid
 
 
 @njit(cache=True, error_model="numpy")
@@ -129,7 +127,7 @@ def _feasible(rows, delta, x, low_next, high_next, alpha_low, alpha_high, work):
     return old_kernels.extremes_at_speed(rows, x, low, high, alpha_low, alpha_high, work)[0]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _surely_infeasible(rows, delta, x, low_next, high_next, alpha_low, alpha_high, work, slot):
     """True where no sddot at sdot^2 = x >= 0 takes x into [low_next, high_next]: where no
     (sddot, alpha) is admissible at x at all, or the least admissible sddot lies clearly above
@@ -137,7 +135,9 @@ def _surely_infeasible(rows, delta, x, low_next, high_next, alpha_low, alpha_hig
     search of sddot alone (:func:`~cmms_drake.old_kernels.hinted`, hint ``slot``; about 1 us
     where the full test costs 5). False where they do not tell: then :func:`_feasible` must.
     (The least and largest admissible sddot bound every admissible one, so a True is the full
-    test's False, up to the speeds within its tolerance of the set's edge.)"""
+    test's False, up to the speeds within its tolerance of the set's edge.) Inlined into its
+    caller, which compiles the warm search anyway: a function of its own would compile it again
+    (a second of a first plan).)"""
     low, high = _u_interval(delta, x, low_next, high_next)
     found, u_min, u_max, _, _ = old_kernels.hinted(rows, delta, x, False, -np.inf, np.inf, alpha_low, alpha_high,
                                                    work, slot)
@@ -204,10 +204,11 @@ def _max_x(rows, delta, alpha_low, alpha_high, work, x_max, bisections, ladder):
     return True, _boundary(rows, delta, start, outside, -np.inf, np.inf, alpha_low, alpha_high, work, bisections)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _x_range(rows, delta, low_next, high_next, alpha_low, alpha_high, work, x_max, bisections, ladder):
     """SplitStage.x_range: (found, least, largest sdot^2 from which [low_next, high_next] is
-    reachable)."""
+    reachable). (Inlined into the pass, as :func:`_split_at` is: compiled on their own, each would
+    compile the warm search once more, a second of a first plan.)"""
     found_face, low, high = False, np.inf, -np.inf
     faces = (min(low_next, high_next), max(low_next, high_next))
     for j in range(2):
@@ -239,7 +240,7 @@ def _x_range(rows, delta, low_next, high_next, alpha_low, alpha_high, work, x_ma
     return True, low, high
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _split_at(rows, delta, x, u, alpha_low, alpha_high, work):
     """SplitStage.split_at: the admissible alpha for sddot u at sdot^2 x nearest the one OLD
     picks at its bound on u's side (NaN where none is admissible at x)."""

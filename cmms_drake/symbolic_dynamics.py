@@ -11,7 +11,7 @@ m points with one generated function per arm model:
   position, with q, v', v'', p_EP and g_B symbolic. The expressions are walked once
   (``Expression.Unapply``), common subexpressions computed once, and written out as
   straight-line numpy code over arrays of the points (all arms of one model in one call).
-  Its first call compiles it with numba as one loop over the points (checked against the
+  Its second call compiles it with numba as one loop over the points (checked against the
   numpy code; about 0.5 s for the paper's arm, 2.5 s for a UR5's terms, the first time on a
   machine, then loaded from :mod:`~cmms_drake.generated_cache`), which answers from then on:
   the numpy code's small operations cost more than their arithmetic (the terms of two arms at
@@ -133,10 +133,17 @@ def _bias_arguments(n):
     return {"q": n, "v": n, "p": 3}
 
 
+#: The call of a generated function that compiles it (:meth:`GeneratedFunction.compile`): its
+#: first call answers with the numpy code, as a function called once (a script's one plan) is not
+#: worth compiling; the second compiles it (about 0.5 s for the paper's arm the first time on a
+#: machine), and it answers from then on.
+COMPILED_FROM_CALL = 2
+
+
 class GeneratedFunction:
     """One generated function of rows of arrays (:func:`_source`): numba's compilation of it as one
-    loop over the points (:meth:`compile`, on its first call), or where that fails its numpy code
-    (thread-safe).
+    loop over the points (:meth:`compile`, on its :data:`COMPILED_FROM_CALL`-th call), before that
+    or where compiling fails its numpy code (thread-safe).
 
     Args:
         source: the generated source of ``def <name>(<arguments>, out)``.
@@ -148,9 +155,9 @@ class GeneratedFunction:
     def __init__(self, source, name, sizes, rows):
         self.source, self.name, self.sizes, self.rows = source, name, dict(sizes), rows
         self._numpy, self._loop = _compiled(_released(source), name), None
-        #: Why the loop does not answer, once compiling it on first use failed (else None).
+        #: Why the loop does not answer, once compiling it on a call failed (else None).
         self.compile_error = None
-        self._lock = threading.Lock()
+        self._lock, self._calls = threading.Lock(), 0
 
     @property
     def compiled(self):
@@ -161,7 +168,8 @@ class GeneratedFunction:
         """The ``rows`` results over the arguments' broadcast trailing shape (arrays, each with
         its ``sizes`` rows first, else the package's error)."""
         shape = self._shape(arguments)
-        if self._loop is None and self.compile_error is None:
+        self._calls += 1
+        if self._loop is None and self.compile_error is None and self._calls >= COMPILED_FROM_CALL:
             try:
                 self.compile()
             except Exception as error:  # (numba's own errors too) the numpy code answers alike

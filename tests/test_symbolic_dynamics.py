@@ -308,7 +308,7 @@ def _numba_fails(source, name):
 
 
 def test_compiled_functions_equal_the_numpy_code(monkeypatch):
-    """A generated function compiles itself on its first call; where numba fails, its numpy code
+    """A generated function compiles itself on its second call; where numba fails, its numpy code
     answers (and the function keeps the error). The compiled functions (one loop over the points)
     give the numpy code's terms and kinematics, for arguments that broadcast (two arms of one
     structure); threads compiling at once get one compiled function. (Fresh functions: the ones
@@ -327,8 +327,9 @@ def test_compiled_functions_equal_the_numpy_code(monkeypatch):
         q, dq = np.random.default_rng(8).uniform(-2, 2, (30, n)), np.random.default_rng(9).normal(size=(30, n))
         with monkeypatch.context() as patch:
             patch.setattr(symbolic_dynamics.generated_cache, "compiled", _numba_fails)
-            expected = symbolic.evaluate(*states)
-            expected_kinematics = (*kinematics.pose_and_jacobian(q), kinematics.bias(q, dq))
+            for _ in range(symbolic_dynamics.COMPILED_FROM_CALL):  # (the last call tries to compile)
+                expected = symbolic.evaluate(*states)
+                expected_kinematics = (*kinematics.pose_and_jacobian(q), kinematics.bias(q, dq))
         assert not any(function.compiled for function in functions)
         assert all(isinstance(function.compile_error, RuntimeError) for function in functions)
         threads = [threading.Thread(target=symbolic.compile) for _ in range(2)]
@@ -348,6 +349,8 @@ def test_compiled_functions_equal_the_numpy_code(monkeypatch):
         clear_cache()
         fresh = SymbolicCoefficients(system, model)
         close(fresh.evaluate(*states).a, expected.a, "a of a first call")
+        assert not fresh.functions[0].compiled  # (the numpy code answers a first call)
+        close(fresh.evaluate(*states).a, expected.a, "a of a second call")
         assert fresh.functions[0].compiled and fresh.functions[0]._function.compile_error is None
     finally:
         clear_cache()
@@ -409,8 +412,11 @@ def test_a_generated_function_compiles_to_the_same_values():
         symbolic_dynamics._compiled(source, "f")(q, p, expected)
     assert np.isnan(expected[0]).any()
     assert not function.compiled
+    with np.errstate(invalid="ignore"):
+        np.testing.assert_array_equal(function((q, p)), expected)  # (the numpy code answers a first call)
+    assert not function.compiled
     np.testing.assert_allclose(function((q, p)), expected, rtol=1e-15, atol=0.0)
-    assert function.compiled  # (on its first call)
+    assert function.compiled  # (on its second call)
     np.testing.assert_array_equal(function((q[:, 0, 0], p[:, 0, 0])), expected[:, 0, 0])
     for bad, what in (((q,), "takes arrays of"), ((q[:1], p), "takes arrays of"),
                       ((q[:, :, :2], p[:, :2, :]), "do not broadcast"), ((q[:, :2], p), "do not broadcast")):
@@ -420,7 +426,7 @@ def test_a_generated_function_compiles_to_the_same_values():
 
 def test_a_loop_that_differs_from_the_numpy_code_is_refused(monkeypatch):
     """compile() refuses a loop whose values differ from the numpy code's with the package's error;
-    on a first call the function then answers with its numpy code."""
+    compiled on a call, the function then answers with its numpy code."""
     source = "def f(q, out):\n    q0 = q[0]\n    t2 = q0 * 3.0\n    out[0] = t2\n"
 
     def wrong(loop_source, name):
@@ -432,5 +438,6 @@ def test_a_loop_that_differs_from_the_numpy_code_is_refused(monkeypatch):
     with pytest.raises(CmmsError, match="differs from its numpy code"):
         symbolic_dynamics.GeneratedFunction(source, "f", {"q": 1}, 1).compile()
     function = symbolic_dynamics.GeneratedFunction(source, "f", {"q": 1}, 1)
-    np.testing.assert_array_equal(function((np.array([[1.0, 2.0]]),)), [[3.0, 6.0]])
+    for _ in range(symbolic_dynamics.COMPILED_FROM_CALL):
+        np.testing.assert_array_equal(function((np.array([[1.0, 2.0]]),)), [[3.0, 6.0]])
     assert not function.compiled and isinstance(function.compile_error, CmmsError)
