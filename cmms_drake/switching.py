@@ -151,12 +151,17 @@ def _meet(integrator, x_start, x_end, N):
 
 
 def _lowest(curves, N):
-    """The lowest x (N + 1,) of ``curves`` at each gridpoint and the index of the curve giving it."""
-    profile, source = np.full(N + 1, np.inf), np.full(N + 1, -1)
+    """The lowest x (N + 1,) of ``curves`` (dicts gridpoint -> x) at each gridpoint and the index
+    of the curve giving it (the first of equal ones; inf and -1 where none has a finite x)."""
+    values = np.full((len(curves), N + 1), np.inf)
     for k, points in enumerate(curves):
-        for i, x in points.items():
-            if x < profile[i]:
-                profile[i], source[i] = x, k
+        if points:
+            values[k, np.fromiter(points, dtype=int, count=len(points))] = np.fromiter(
+                points.values(), dtype=float, count=len(points))
+    values[np.isnan(values)] = np.inf
+    source = np.argmin(values, axis=0)
+    profile = values[source, np.arange(N + 1)]
+    source[~(profile < np.inf)] = -1
     return profile, source
 
 
@@ -201,13 +206,12 @@ def _switch_point(integrator, after, N):
 
 
 def _crossings(profile_from, profile_to, s):
-    """s where the profile passes from an acceleration curve to a deceleration curve."""
-    switches = []
-    for i in range(len(s) - 1):
-        d0, d1 = profile_from[i] - profile_to[i], profile_from[i + 1] - profile_to[i + 1]
-        if np.isfinite(d0) and np.isfinite(d1) and d0 < 0.0 <= d1:
-            switches.append(s[i] + (s[i + 1] - s[i]) * (-d0) / (d1 - d0))
-    return switches
+    """s (k,) where the profile passes from an acceleration curve to a deceleration curve."""
+    with np.errstate(invalid="ignore"):  # (inf - inf where neither curve reaches: not a crossing)
+        d = profile_from - profile_to
+    d0, d1 = d[:-1], d[1:]
+    i = np.flatnonzero(np.isfinite(d0) & np.isfinite(d1) & (d0 < 0.0) & (d1 >= 0.0))
+    return s[i] + (s[i + 1] - s[i]) * (-d0[i]) / (d1[i] - d0[i])
 
 
 def switching_integration(stages, gridpoints, x_start=0.0, x_end=0.0):
@@ -243,7 +247,7 @@ def switching_integration(stages, gridpoints, x_start=0.0, x_end=0.0):
     u = np.diff(x) / (2.0 * np.diff(s))
     _check_junctions(integrator, x, u, source)
     profile = Profile(s, x, u, _alphas(stages, x, u), None)
-    return profile, np.array(_crossings(accelerating, braking, s)), integrator.steps
+    return profile, _crossings(accelerating, braking, s), integrator.steps
 
 
 def _alphas(stages, x, u):

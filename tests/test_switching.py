@@ -4,7 +4,7 @@ meet only after one of them reaches the MVC, and infeasibility it cannot prove a
 import numpy as np
 import pytest
 
-from cmms_drake import InfeasibleError, SwitchingError
+from cmms_drake import InfeasibleError, SwitchingError, switching
 from cmms_drake.planning import build_stages, plan
 from cmms_drake.switching import _Integrator, _check_junctions
 from conftest import problem_for
@@ -52,3 +52,17 @@ def test_a_junction_whose_acceleration_no_stage_admits_is_refused():
     x[20] = 0.9 * integrator.mvc(20)  # ... and one that jumps up to near the MVC
     with pytest.raises(SwitchingError, match=r"curves do not meet between s = 0\.487"):
         _check_junctions(integrator, x, np.diff(x) / (2 * np.diff(grid)), source)
+
+
+def test_the_lowest_curve_and_the_crossings():
+    """_lowest takes each gridpoint's least x over the curves (the first of equal ones; -1 and inf
+    where none reaches it, NaN never chosen); _crossings finds where the acceleration curve passes
+    below-to-above the deceleration curve, linearly between gridpoints."""
+    curves = [{0: 1.0, 1: 2.0, 2: 3.0}, {1: 2.0, 2: 1.5, 3: float("nan")}]
+    profile, source = switching._lowest(curves, 4)
+    np.testing.assert_array_equal(profile, [1.0, 2.0, 1.5, np.inf, np.inf])
+    np.testing.assert_array_equal(source, [0, 0, 1, -1, -1])
+    s = np.array([0.0, 0.5, 1.0])
+    np.testing.assert_allclose(switching._crossings(np.array([1.0, 3.0, np.inf]), np.array([2.0, 2.0, 1.0]), s),
+                               [0.25])
+    assert switching._crossings(np.array([np.inf, 1.0, 1.0]), np.array([np.inf, 2.0, 2.0]), s).size == 0
