@@ -47,11 +47,13 @@ def kinematic_rows(coefficients, limits):
     dq, ddq = coefficients.dq, coefficients.ddq
     zero = np.zeros(dq.shape[:-1] + (v.size + a.size,))
     bounds = lambda values: np.broadcast_to(values, zero.shape).copy()
+    with np.errstate(over="ignore"):  # (a speed limit past 1e154 bounds sdot^2 by inf: not at all)
+        squared = limits.velocity[v] ** 2
     return StageRows(
         a0=np.concatenate([np.zeros(dq.shape[:-1] + (v.size,)), dq[..., a]], axis=-1), a1=zero,
         p0=np.concatenate([dq[..., v] ** 2, ddq[..., a]], axis=-1), p1=zero, q0=zero, q1=zero,
         lower=bounds(np.concatenate([np.full(v.size, -np.inf), -limits.acceleration[a]])),
-        upper=bounds(np.concatenate([limits.velocity[v] ** 2, limits.acceleration[a]])))
+        upper=bounds(np.concatenate([squared, limits.acceleration[a]])))
 
 
 def kinematic_ratios(dq, ddq, sdot, sddot, limits):

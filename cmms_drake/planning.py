@@ -412,10 +412,11 @@ def _peaks(ratios):
     the neighbours (a peak between samples, or next to a stage's end, which the samples alone
     would miss by O(h^2))."""
     left, middle, right = ratios[:, :-2], ratios[:, 1:-1], ratios[:, 2:]
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):  # (ratios past floating point: no summit)
         curvature = 2.0 * middle - left - right
         summit = np.isfinite(curvature) & (curvature > 0.0) & (np.abs(right - left) <= 2.0 * curvature)
-        rise = (right - left) ** 2 / (8.0 * np.where(summit, curvature, 1.0))
+        slope = right - left  # (|slope| <= 2 curvature at a summit: the rise, at most curvature / 2, is finite)
+        rise = slope / (8.0 * np.where(summit, curvature, 1.0)) * slope
     peaks = ratios.copy()
     peaks[:, 1:-1] = np.where(summit, middle + rise, middle)
     return peaks

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import cmms_drake
+from cmms_drake import DiscretizationError, paper_scenario
 from cmms_drake.drake_toppra import DrakeToppraBaseline
 from cmms_drake.planning import plan
 from cmms_drake.verification import check_plan
@@ -107,3 +108,18 @@ def test_acceleration_rows_bound_the_joint_accelerations():
     for u in (bounds.sddot_min, bounds.sddot_max):
         qddot = c.dq * u + c.ddq * sdot ** 2
         assert np.abs(qddot).max() <= 40.0 * (1 + 1e-7)
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_extreme_speed_limits_plan_without_overflow():
+    """A speed limit past floating point's square root bounds nothing (its sdot^2 row is inf);
+    one far below any motion gives ratios near 1e300, which the check's parabola peaks take
+    without overflow: the package's error names the limit (found by the fuzz tests)."""
+    free = plan(paper_scenario("5.1", velocity_limits=((1e200, 15.1, 15.1), (15.1, 15.1, 15.1))), "lpp",
+                num_gridpoints=10)
+    reference = plan(paper_scenario("5.1", velocity_limits=((1e100, 15.1, 15.1), (15.1, 15.1, 15.1))), "lpp",
+                     num_gridpoints=10)  # (a limit that binds nothing either)
+    assert free.traversal_time == reference.traversal_time
+    with pytest.raises(DiscretizationError, match=r"needs [\d.]+e\+\d+ times the velocity limit of arm 1 joint 1"):
+        plan(paper_scenario("5.1", velocity_limits=((1e-300, 15.1, 15.1), (15.1, 15.1, 15.1))), "old", "switching",
+             num_gridpoints=10)
