@@ -270,7 +270,7 @@ def hinted(rows, delta, value, on_line, low, high, alpha_low, alpha_high, work, 
     whole range (:func:`_bounding`): then no other candidate is better, and the values are
     _optimal's to rounding (a meeting computed from the other curve first). Else the full search
     answers, and its optimum gives the next hint (none where it finds nothing: the next search of
-    the kind, as a pass's tests above each controllable set, is a full one at once).
+    the kind is a full one at once, as a warm start can confirm an optimum but not that none exists).
 
     Ties: _optimal takes, among the candidates within FEASIBILITY_TOLERANCE of the best, the one
     nearest 0.5; the warm search takes it among its own. It accepts a strict corner (curves of
