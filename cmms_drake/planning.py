@@ -379,10 +379,10 @@ def _excess_between(result, near, names):
     :data:`NEAR_SHARE`, :data:`NEAR_BAND`) at their ends and middle in s, the middle raised to
     the parabola's top: a peak off the samples, as next to the end of a stage; and, where joints
     have speed or acceleration limits, every other stage's joint speeds and accelerations the same
-    way (cheap, without the wrenches: a
-    profile that follows a speed limit's MVC meets it at both ends of a stage and passes it
-    between them, by 2% on a coarse grid). ``near`` None: the first check saw every stage so,
-    at its ends and middle (the switching integrator's), and only the bending stages need more."""
+    way (cheap, without the wrenches: a profile that follows a speed limit's MVC meets it at both
+    ends of a stage and passes it between them, by 2% on a coarse grid). ``near`` None: the first
+    check saw every stage so, at its ends and middle (the switching integrator's), and only the
+    bending stages need more."""
     bent, parts = _bent_stages(result), []
     if bent.size:
         durations = np.diff(result.times)
