@@ -1,10 +1,11 @@
 """Compiled generated functions kept between processes.
 
-:meth:`~cmms_drake.bounds.CmmsProblem.compile_dynamics` compiles the functions generated from
-Drake's symbolic plant with numba, seconds for a spatial arm. This module writes each one's source
-to a module file of its own in a cache directory, named by a digest of its text, and numba keeps
-the machine code beside it (``cache=True``): a later process with arms of the same structure loads
-it in a fraction of a second instead of compiling it again.
+The functions generated from Drake's symbolic plant compile themselves with numba on their second
+call (:class:`~cmms_drake.symbolic_dynamics.GeneratedFunction`; or at once,
+:meth:`~cmms_drake.bounds.CmmsProblem.compile_dynamics`), seconds for a spatial arm. This module
+writes each one's source to a module file of its own in a cache directory, named by a digest of
+its text, and numba keeps the machine code beside it (``cache=True``): a later process with arms
+of the same structure loads it in a fraction of a second instead of compiling it again.
 
 The directory is ``$CMMS_DRAKE_CACHE_DIR``, else ``cmms_drake`` in ``$XDG_CACHE_HOME``, else in
 ``~/.cache``; setting ``CMMS_DRAKE_CACHE_DIR`` to the empty string keeps nothing on disk. Where the
