@@ -11,7 +11,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from cmms_drake.dynamics import PathDynamics, check_speed
-from cmms_drake.errors import CmmsError, InfeasibleError, check_finite, plain
+from cmms_drake.errors import CmmsError, InfeasibleError, check_finite, check_indices, plain
 from cmms_drake.lpp import LeastInternalProgram, LppProblem, TorqueRatioProgram
 from cmms_drake import circuits, old, simplex
 from cmms_drake.kinematic_limits import KinematicLimits, kinematic_rows
@@ -147,11 +147,7 @@ class CmmsProblem:
         stages' gridpoints), else each circuit asked as its sums are made
         (:func:`~cmms_drake.circuits.torque_ratios_at`: nothing is kept); None where the LP must
         answer (see :meth:`lpp_circuits`)."""
-        index = np.asarray(index)
-        if index.ndim != 1 or index.dtype.kind not in "iu" or (index.size and not (
-                0 <= index.min() and index.max() < len(coefficients))):
-            raise CmmsError(f"index must be the samples' points, whole numbers in [0, {len(coefficients)}), "
-                            f"got {plain(index)}")
+        index = check_indices("index", index, len(coefficients))
         if coefficients.made((self, "lpp circuits")):
             found = self.lpp_circuits(coefficients)
             return None if found is None else circuits.torque_ratios(*found, x, u, index)

@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 
 from cmms_drake import work_arrays
-from cmms_drake.errors import CmmsError, plain, real_array
+from cmms_drake.errors import CmmsError, check_indices, plain, real_array
 from cmms_drake.kinematic_limits import kinematic_rows
 
 #: Singular values of G below this share of its largest are taken as zero (its rank).
@@ -529,23 +529,13 @@ def torque_ratios(rows, found, x, u, points=None):
         ratio (k,) and the joint (k,) of a torque row at its bound at the optimum (-1 if none).
     """
     m = found.offset.shape[0]
-    points = np.arange(m) if points is None else _points(points, m)
+    points = np.arange(m) if points is None else check_indices("points", points, m)
     x, u = _motions(x, u, points.size)
     ratio, best = _least_ratios(found, x, u, points)
     if best is None:
         return ratio, np.full(x.size, -1)
     return ratio, _bound_joints(found.minors, found.index, found.support, found.scale, rows.torque, rows.upper, best,
                                 points)
-
-
-def _points(points, m):
-    """``points`` as an int64 array (k,) of whole numbers in [0, m), or the package's error (the
-    compiled ratios check no bounds)."""
-    values = np.asarray(points)
-    if values.ndim != 1 or values.dtype.kind not in "iu" or (values.size and not (
-            0 <= values.min() and values.max() < m)):
-        raise CmmsError(f"points must be whole numbers in [0, {m}), one a sample, got {plain(points)}")
-    return np.ascontiguousarray(values, dtype=np.int64)
 
 
 def torque_ratios_at(rows, x, u):

@@ -30,7 +30,7 @@ from numba import njit
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from cmms_drake.errors import CmmsError, check_finite, plain
+from cmms_drake.errors import CmmsError, check_finite, check_indices, check_shape, plain
 from cmms_drake.continuation import ContinuationJointPath
 from cmms_drake.kinematics import GivenArmPath, PlanarArmPath, SystemJointPath
 from cmms_drake.layout import built_plant, plant_layout
@@ -108,13 +108,18 @@ def split_torque_ratios(c, index, sdot, sddot, shares, internal, limits):
     """max_j |tau_j| / limit_j of eq. (5) with the split wrenches F_i = alpha_i P + eps_i (eq. 29),
     and its joint, at M samples of the points of a :class:`CoefficientSeries` ``c``: sample k at
     point index[k] (M,), moving at sdot (1/s) and sddot (1/s^2) (M,), arm i carrying shares[k, i]
-    (M, K) of P and eps_i = internal[i] (K, 6); limits (n,), N m. Each (M,). One compiled pass
-    over the samples (:func:`arm_torques` of :func:`required_wrench` makes a dozen arrays of the
-    samples' wrenches and torques first)."""
-    arrays = [np.ascontiguousarray(x, dtype=float) for x in (
-        c.a, c.b, c.g, c.H, c.c_v, c.c_g, np.concatenate(c.J, axis=2), sdot, sddot, shares, internal, limits)]
-    arms = np.repeat(np.arange(len(c.J)), [J_i.shape[2] for J_i in c.J])
-    return _split_torque_ratios(*arrays, arms, np.ascontiguousarray(index, dtype=np.int64))
+    (M, K) of P and eps_i = internal[i] (K, 6); limits (n,), N m. Each (M,); the package's error
+    for indices or shapes that do not fit. One compiled pass over the samples (:func:`arm_torques`
+    of :func:`required_wrench` makes a dozen arrays of the samples' wrenches and torques first)."""
+    index = check_indices("index", index, len(c))
+    M, K, n = index.size, len(c.J), c.a.shape[1]
+    checked = [check_shape(name, values, shape) for name, values, shape in (
+        ("sdot", sdot, (M,)), ("sddot", sddot, (M,)), ("shares", shares, (M, K)), ("internal", internal, (K, 6)),
+        ("limits", limits, (n,)))]
+    arrays = [np.ascontiguousarray(x, dtype=float)
+              for x in (c.a, c.b, c.g, c.H, c.c_v, c.c_g, np.concatenate(c.J, axis=2))]
+    arms = np.repeat(np.arange(K), [J_i.shape[2] for J_i in c.J])
+    return _split_torque_ratios(*arrays, *checked, arms, index)
 
 
 @njit(cache=True, error_model="numpy")
@@ -386,8 +391,9 @@ class PathDynamics:
     def remembered_series(self, s):
         """The series :meth:`evaluate_many` gave for the points ``s`` (m,) themselves within
         :meth:`remembered` (with what was derived from it, as a problem's circuits there), else None."""
+        s = check_path_parameters(np.atleast_1d(s))  # (as evaluate_many keys them)
         with self.lock:
-            return None if self._memo is None else self._memo.get(np.asarray(s, dtype=float).tobytes())
+            return None if self._memo is None else self._memo.get(s.tobytes())
 
     def evaluate_ahead(self, s):
         """Evaluate the coefficients at the values of ``s`` (m,) in one call, for the later

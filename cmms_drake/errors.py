@@ -75,6 +75,28 @@ def check_count(value, minimum, message):
     return int(value)
 
 
+def check_indices(name, values, m):
+    """``values`` as an int64 array (k,) of whole numbers in [0, m) (the samples' points, which
+    compiled loops read without checking bounds), or the package's error naming ``name``."""
+    array = np.asarray(values)
+    if array.ndim != 1 or array.dtype.kind not in "iu" or (array.size and not (
+            0 <= array.min() and array.max() < m)):
+        raise CmmsError(f"{name} must be whole numbers in [0, {m}), a sample's point each, got {plain(values)}")
+    return np.ascontiguousarray(array, dtype=np.int64)
+
+
+def check_shape(name, value, shape):
+    """``value`` as a C-contiguous float array of ``shape`` (inf and NaN allowed: they propagate),
+    or the package's error naming ``name`` (what compiled loops, which check no bounds, read)."""
+    try:
+        array = np.ascontiguousarray(real_array(value))
+    except (TypeError, ValueError):
+        raise CmmsError(f"{name} must be numbers, got {plain(value)}") from None
+    if array.shape != tuple(shape):
+        raise CmmsError(f"{name} must have shape {tuple(shape)}, got {array.shape}")
+    return array
+
+
 def check_finite(name, value, shape):
     """``value`` as a float array of ``shape`` with finite entries, or the package's error naming
     ``name`` (bools and strings are not numbers)."""

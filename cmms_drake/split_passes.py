@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from cmms_drake import old_kernels, switching_kernels
+from cmms_drake.errors import CmmsError, check_shape
 from cmms_drake.old import FEASIBILITY_TOLERANCE
 
 
@@ -30,8 +31,8 @@ from cmms_drake.old import FEASIBILITY_TOLERANCE
 #: question, each its own: sdot^2 on a stage's lower and upper face, sddot toward the next
 #: controllable set, sddot alone (the splits, the switching curves), and sddot alone just above
 #: and just below a controllable set (:func:`_surely_infeasible`). The feasibility tests
-#: themselves take the full search: most find nothing, where a warm start cannot answer, and
-#: the functions above them would each compile the warm search once more (seconds of a first plan).
+#: themselves take the full search: most find nothing, which a warm start cannot tell (it
+#: confirms what it finds, not that nothing is there).
 _LOWER_FACE, _UPPER_FACE, _TOWARD, _ALONE, _ABOVE, _BELOW = 0, 1, 2, 3, 4, 5
 
 #: How far (relative to their magnitudes, as FEASIBILITY_TOLERANCE is) the least sddot at a
@@ -54,16 +55,26 @@ def stage_arrays(coefficients, internal_wrenches, torque_limits, shares, deltas,
             :class:`~cmms_drake.old.ShareLine`; deltas: s_{i+1} - s_i (N + 1,), 0 last.
 
     Returns:
-        (stage array (N + 1, 8, w), gridpoint rows (N + 1, 8, n + e)).
+        (stage array (N + 1, 8, w), gridpoint rows (N + 1, 8, n + e)); the package's error for
+        shapes that do not fit the coefficients'.
     """
     c = coefficients
-    arrays = [np.ascontiguousarray(x, dtype=float) for x in (
-        c.a, c.b, c.g, c.H, c.c_v, c.c_g, np.concatenate(c.J, axis=2), internal_wrenches, shares.base,
-        shares.direction, torque_limits)]
-    arms = np.repeat(np.arange(len(c.J)), [J_i.shape[2] for J_i in c.J])
-    m = arrays[0].shape[0]
-    extra_rows = np.zeros((m, 8, 0)) if extra is None else np.ascontiguousarray(np.stack(extra, axis=1), dtype=float)
-    return _stage_arrays(*arrays, arms, extra_rows, np.asarray(deltas, dtype=float), bool(interpolation))
+    m, n, K = len(c), c.a.shape[1], len(c.J)
+    checked = [check_shape(name, values, shape) for name, values, shape in (
+        ("internal_wrenches", internal_wrenches, (K, 6)), ("shares.base", shares.base, (K,)),
+        ("shares.direction", shares.direction, (K,)), ("torque_limits", torque_limits, (n,)))]
+    deltas = check_shape("deltas", deltas, (m,))
+    arrays = [np.ascontiguousarray(x, dtype=float)
+              for x in (c.a, c.b, c.g, c.H, c.c_v, c.c_g, np.concatenate(c.J, axis=2))]
+    arms = np.repeat(np.arange(K), [J_i.shape[2] for J_i in c.J])
+    try:
+        extra_rows = np.zeros((m, 8, 0)) if extra is None else np.stack(extra, axis=1)
+    except ValueError:  # (fields of unequal shapes)
+        extra_rows = None
+    if extra_rows is None or extra_rows.ndim != 3 or extra_rows.shape[:2] != (m, 8):
+        raise CmmsError(f"extra must be a StageRows of ({m}, e) arrays, the rows after the torques")
+    extra_rows = check_shape("extra", extra_rows, extra_rows.shape)
+    return _stage_arrays(*arrays, *checked, arms, extra_rows, deltas, bool(interpolation))
 
 
 @njit(cache=True, error_model="numpy")

@@ -233,9 +233,10 @@ class Plan:
         stages were built on where they are remembered (within plan(); LPP reads the circuits
         the stages made there in place), the others from their points' own."""
         grid = self.problem.dynamics.remembered_series(self.gridpoints)
-        at = np.minimum(np.searchsorted(self.gridpoints, s), self.gridpoints.size - 1)
-        at_grid = self.gridpoints[at] == s if grid is not None else np.zeros(s.size, dtype=bool)
-        if not at_grid.any():
+        if grid is not None:
+            at = np.minimum(np.searchsorted(self.gridpoints, s), self.gridpoints.size - 1)
+            at_grid = self.gridpoints[at] == s
+        if grid is None or not at_grid.any():
             points, index = _points(s)
             return self._torque_ratios(self.problem.dynamics.evaluate_many(points), index, sdot, u, stage)
         ratios, joints = np.empty(s.size), np.empty(s.size, dtype=int)

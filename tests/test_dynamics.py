@@ -192,7 +192,8 @@ def test_motions_and_states_set_the_plant_as_set_motion_does():
 def test_split_torque_ratios_are_those_of_the_split_torques(system):
     """The compiled pass over the samples gives max_j |tau_j| / limit_j of arm_torques with the
     wrenches alpha_i P + eps_i (eq. 29) and its joint (the first of equal ones, as np.argmax):
-    samples at repeated points, two and three arms, an unbounded joint (ratio 0)."""
+    samples at repeated points, two and three arms, an unbounded joint (ratio 0); indices and
+    shapes that do not fit get the package's error (the compiled pass checks no bounds)."""
     scenario = paper_scenario("5.1") if system == "5.1" else three_planar_arms()
     problem = CmmsProblem(scenario)
     rng = np.random.default_rng(4)
@@ -213,3 +214,12 @@ def test_split_torque_ratios_are_those_of_the_split_torques(system):
     ties = split_torque_ratios(c, index[:3], np.zeros(3), np.zeros(3), shares[:3], np.zeros((K, 6)), np.full(n, np.inf))
     np.testing.assert_array_equal(ties[0], 0.0)
     np.testing.assert_array_equal(ties[1], 0)
+    good = dict(index=index, sdot=sdot, sddot=u, shares=shares, internal=internal, limits=limits)
+    for name, bad, message in (("index", np.array([0, 7]), r"index must be whole numbers in \[0, 7\)"),
+                               ("index", np.array([0.0, 1.0]), "index must be whole numbers"),
+                               ("sdot", sdot[:-1], r"sdot must have shape \(40,\)"),
+                               ("shares", shares[:, :1], "shares must have shape"),
+                               ("internal", np.zeros((K, 3)), "internal must have shape"),
+                               ("limits", "strong", "limits must be numbers")):
+        with pytest.raises(CmmsError, match=message):
+            split_torque_ratios(c, **{**good, name: bad})

@@ -258,6 +258,8 @@ def test_samples_at_gridpoints_read_the_stages_coefficients(case, method):
     for a, b in zip(within, afterwards):
         np.testing.assert_array_equal(a, b)
     assert problem.dynamics.remembered_series(grid) is None
+    with pytest.raises(CmmsError, match=r"path parameters s must lie in \[0, 1\]"):
+        problem.dynamics.remembered_series([0.5, 2.0])
 
 
 def test_a_switching_plan_is_checked_at_every_stage_middle():

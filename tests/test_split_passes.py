@@ -134,7 +134,8 @@ def test_a_speed_refused_without_the_full_test_is_infeasible(problem):
 def test_stage_arrays_are_the_stage_rows_stacked_and_sheared(system, interpolation):
     """stage_arrays (one compiled pass) gives, bit for bit, old.stage_rows with the joints' rows
     stacked after them, each stage holding the next gridpoint's rows sheared (interpolation),
-    the last padded with free rows: OLD's share line of two arms and a fixed split of three."""
+    the last padded with free rows: OLD's share line of two arms and a fixed split of three;
+    shapes that do not fit the coefficients get the package's error."""
     if system == "three arms":
         problem = CmmsProblem(three_planar_arms())
         line = fixed_shares(problem.shares((0.2, 0.3, 0.5)))
@@ -159,3 +160,12 @@ def test_stage_arrays_are_the_stage_rows_stacked_and_sheared(system, interpolati
     free = stages[-1, :, width:]
     assert np.all(free[:6] == 0.0) and np.all(free[6] == -np.inf) and np.all(free[7] == np.inf)
     assert stages.shape[2] == (2 * width if interpolation else width)
+    arguments = dict(internal_wrenches=problem.internal_wrench, torque_limits=problem.torque_limits, shares=line,
+                     deltas=deltas, interpolation=interpolation, extra=kinematic)
+    for name, bad, message in (("internal_wrenches", np.zeros((1, 6)), "internal_wrenches must have shape"),
+                               ("torque_limits", problem.torque_limits[:-1], "torque_limits must have shape"),
+                               ("deltas", deltas[:-1], r"deltas must have shape \(12,\)"),
+                               ("shares", TWO_ARMS._replace(base=np.zeros(5)), "shares.base must have shape"),
+                               ("extra", old.StageRows(*([np.zeros((11, 2))] * 8)), "extra must be a StageRows")):
+        with pytest.raises(CmmsError, match=message):
+            split_passes.stage_arrays(c, **{**arguments, name: bad})
